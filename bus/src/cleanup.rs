@@ -81,9 +81,10 @@ fn list_nodes(
     })
     .map(|_| ())
     .map_err(|e| BusError::Node {
-        node: "(listing)".into(),
+        node: "(all)".into(),
         domain: domain.name().into(),
-        reason: format!("{e:?}"),
+        action: "listing",
+        source: Box::new(e),
     })
 }
 

@@ -1,3 +1,6 @@
+/// The iceoryx2 error behind a [`BusError`], kept whole so that callers can walk the chain.
+pub type Source = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// What went wrong on the bus, always with the topic or domain it concerns.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
@@ -8,16 +11,20 @@ pub enum BusError {
          `{ours}`; are binaries of two quadloop versions on one domain?"
     )]
     IncompatibleSchema { service: String, ours: &'static str },
-    #[error("topic `{service}`: {action} failed: {reason}")]
+    #[error("topic `{service}`: {action} failed (after {attempts} attempts): {source}")]
     Service {
         service: String,
         action: &'static str,
-        reason: String,
+        attempts: u32,
+        #[source]
+        source: Source,
     },
-    #[error("cannot create the iceoryx2 node `{node}` on domain `{domain}`: {reason}")]
+    #[error("iceoryx2 node `{node}` on domain `{domain}`: {action} failed: {source}")]
     Node {
         node: String,
         domain: String,
-        reason: String,
+        action: &'static str,
+        #[source]
+        source: Source,
     },
 }

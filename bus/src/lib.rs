@@ -9,10 +9,13 @@
 //! - [`Bus`]: a process's node on a domain; [`Bus::outbox`] and [`Bus::inbox`] open a topic with
 //!   the one set of service settings every process uses, with an event service beside it for
 //!   wake-ups.
+//! - `From` conversions between the model's [`plant::State`] and its wire body, and
+//!   [`mode_to_wire`] / [`mode_from_wire`] for the plant's modes.
 //! - [`wait`]: how a process waits for the next sample: on the event, spinning, or predicting
 //!   its arrival.
 
 pub mod cleanup;
+mod convert;
 mod domain;
 mod error;
 mod open;
@@ -20,6 +23,7 @@ pub mod payload;
 pub mod wait;
 pub mod watch;
 
+pub use convert::{mode_from_wire, mode_to_wire};
 pub use domain::{DEFAULT_DOMAIN, Domain, Topic};
 pub use error::BusError;
 pub use open::{Bus, Depth, Inbox, Outbox, Payload};

@@ -119,18 +119,21 @@ impl Bus {
     /// out: processes handle SIGINT and SIGTERM themselves. Creating a node also removes what
     /// dead nodes of the domain left behind.
     pub fn open(domain: &Domain, name: &str) -> Result<Bus, BusError> {
-        let node_error = |reason: String| BusError::Node {
-            node: name.to_string(),
-            domain: domain.name().to_string(),
-            reason,
+        let node_error = |action: &'static str| {
+            move |e: Box<dyn std::error::Error + Send + Sync>| BusError::Node {
+                node: name.to_string(),
+                domain: domain.name().to_string(),
+                action,
+                source: e,
+            }
         };
-        let node_name = NodeName::new(name).map_err(|e| node_error(format!("{e:?}")))?;
+        let node_name = NodeName::new(name).map_err(|e| node_error("naming")(e.into()))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&domain.config())
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| node_error(format!("{e:?}")))?;
+            .map_err(|e| node_error("creation")(e.into()))?;
         restrict_global_segment(domain);
         Ok(Bus {
             domain: domain.clone(),
@@ -290,7 +293,10 @@ impl<T: Payload> Outbox<T> {
         self.service.dynamic_config().number_of_publishers()
     }
 
-    fn error(&self, action: &'static str, e: impl Debug) -> BusError {
+    fn error<E>(&self, action: &'static str, e: E) -> BusError
+    where
+        E: std::error::Error + Send + Sync + 'static,
+    {
         port_error(&format!("{}", self.service.name()), action, e)
     }
 }
@@ -364,11 +370,15 @@ impl<T: Payload> Inbox<T> {
     }
 }
 
-fn port_error(service: &str, action: &'static str, e: impl Debug) -> BusError {
+fn port_error<E>(service: &str, action: &'static str, e: E) -> BusError
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
     BusError::Service {
         service: service.to_string(),
         action,
-        reason: format!("{e:?}"),
+        attempts: 1,
+        source: Box::new(e),
     }
 }
 
@@ -378,14 +388,15 @@ enum OpenFailure<E> {
     StillTransient(E),
 }
 
-impl<E: Debug> OpenFailure<E> {
+impl<E: std::error::Error + Send + Sync + 'static> OpenFailure<E> {
     fn into_bus_error(self, service: &str, action: &'static str) -> BusError {
         match self {
             OpenFailure::Final(e) => port_error(service, action, e),
             OpenFailure::StillTransient(e) => BusError::Service {
                 service: service.to_string(),
                 action,
-                reason: format!("{e:?}, still after {OPEN_ATTEMPTS} attempts"),
+                attempts: OPEN_ATTEMPTS,
+                source: Box::new(e),
             },
         }
     }

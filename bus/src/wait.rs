@@ -158,17 +158,19 @@ impl ArrivalPredictor {
     }
 }
 
-/// The wait options every loop process takes on its command line.
-#[derive(Debug, Clone, clap::Args)]
+/// The wait options every loop process takes on its command line (a `clap` flatten with the
+/// `clap` feature).
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct WaitArgs {
     /// How to wait for the next sample: event, spin or predictive.
-    #[arg(long, default_value = "predictive")]
+    #[cfg_attr(feature = "clap", arg(long, default_value = "predictive"))]
     pub wait: WaitStrategy,
     /// Predictive wait: start spinning this long before the expected arrival, µs.
-    #[arg(long, default_value_t = 100)]
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 100))]
     pub spin_lead_us: u64,
     /// Predictive wait: spin until this long after the expected arrival, then block, µs.
-    #[arg(long, default_value_t = 100)]
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 100))]
     pub spin_window_us: u64,
 }
 

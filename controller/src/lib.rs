@@ -15,7 +15,6 @@ mod bsmc;
 pub mod gains;
 mod kind;
 mod model;
-pub mod node;
 mod pid;
 pub mod reference;
 mod super_twisting;

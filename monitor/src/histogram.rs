@@ -145,6 +145,17 @@ impl LatencyHistogram {
     }
 }
 
+/// Every histogram the monitor keeps.
+#[derive(Debug, Clone, Default)]
+pub struct Histograms {
+    pub latency: LatencyHistogram,
+    pub period: LatencyHistogram,
+    pub period_jitter: LatencyHistogram,
+    pub wake_latency: LatencyHistogram,
+    pub compute: LatencyHistogram,
+    pub response: LatencyHistogram,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,21 +7,24 @@
 //!   error, ITAE and control statistics with the same code as the offline runner.
 //! - [`Recorder`]: writes `samples.csv` from its own thread, flushing at least every 100 ms.
 //! - [`Summary`]: the schema of `summary.json` (`docs/pipeline.md`).
-//! - [`node`]: the `monitor` process.
+//! - [`report`]: `summary.json`, `summary.txt`, `latency.hgrm` and the plots of a finished run.
+//!
+//! The `monitor` process itself is the `monitor-node` crate.
 
 mod accounting;
+mod error;
 pub mod events;
 mod histogram;
-pub mod node;
 mod recorder;
 pub mod report;
 mod summary;
 mod tracker;
 
 pub use accounting::SequenceAccount;
-pub use histogram::{LatencyHistogram, Percentiles};
+pub use error::{MonitorError, io_error};
+pub use histogram::{Histograms, LatencyHistogram, Percentiles};
 pub use recorder::{Recorder, Row};
-pub use summary::{Summary, TopicCounts};
+pub use summary::{SCHEMA, Summary, TopicCounts};
 pub use tracker::{Pair, Tracker};
 
 /// How late the plant published a state after its period's deadline (0 in lockstep).

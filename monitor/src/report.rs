@@ -6,8 +6,7 @@ use std::path::Path;
 
 use plots::{Axis, Figure, LineStyle, Panel, Series};
 
-use crate::node::{Histograms, MonitorError, io_error};
-use crate::{LatencyHistogram, Percentiles, Summary};
+use crate::{Histograms, LatencyHistogram, MonitorError, Percentiles, Summary, io_error};
 
 /// Writes `summary.json`, `summary.txt`, the `.hgrm` files and the plots.
 pub fn write_all(

@@ -177,7 +177,17 @@ mod tests {
     }
 }
 
-use bus::payload::mode::{FAILSAFE, HANDOVER, NORMAL};
+/// What flies the vehicle: the controller, the plant's own failsafe, or a blend of the two while
+/// the controller takes the vehicle back. Only the bus knows their wire numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Flying the controller's commands (or holding its last one for a while).
+    Normal,
+    /// The controller is late or gone: the failsafe flies (hover, then land).
+    Failsafe,
+    /// Fresh commands are back: blending from the failsafe's wrench to the controller's.
+    Handover,
+}
 
 /// The watchdog of the plant's command stream, in two stages:
 ///
@@ -194,7 +204,7 @@ pub struct Watchdog {
     timeout_ns: u64,
     recovery: u32,
     handover: u32,
-    mode: u32,
+    mode: Mode,
     mode_since_tick: u64,
     last_fresh_ns: u64,
     streak: u32,
@@ -218,7 +228,7 @@ impl Watchdog {
             timeout_ns,
             recovery: recovery.max(1),
             handover: handover.max(1),
-            mode: NORMAL,
+            mode: Mode::Normal,
             mode_since_tick: 0,
             last_fresh_ns: start_ns,
             streak: 0,
@@ -227,7 +237,7 @@ impl Watchdog {
         }
     }
 
-    pub fn mode(&self) -> u32 {
+    pub fn mode(&self) -> Mode {
         self.mode
     }
 
@@ -235,7 +245,7 @@ impl Watchdog {
         self.mode_since_tick
     }
 
-    fn enter(&mut self, mode: u32, tick: u64) {
+    fn enter(&mut self, mode: Mode, tick: u64) {
         self.mode = mode;
         self.mode_since_tick = tick;
     }
@@ -257,38 +267,38 @@ impl Watchdog {
         }
         let lost = controller_dead || now_ns.saturating_sub(self.last_fresh_ns) > self.timeout_ns;
         match self.mode {
-            NORMAL if lost => {
-                self.enter(FAILSAFE, tick);
+            Mode::Normal if lost => {
+                self.enter(Mode::Failsafe, tick);
                 self.failsafe.engage(t_s, state);
                 self.streak = 0;
             }
-            NORMAL => {
+            Mode::Normal => {
                 if let Some(w) = fresh {
                     self.held = w;
                 }
                 return self.held;
             }
-            HANDOVER if fresh.is_none() => {
-                self.enter(FAILSAFE, tick);
+            Mode::Handover if fresh.is_none() => {
+                self.enter(Mode::Failsafe, tick);
                 self.streak = 0;
             }
-            FAILSAFE if fresh.is_some() => {
+            Mode::Failsafe if fresh.is_some() => {
                 self.streak += 1;
                 if self.streak >= self.recovery {
-                    self.enter(HANDOVER, tick);
+                    self.enter(Mode::Handover, tick);
                     self.blended = 0;
                 }
             }
-            FAILSAFE => self.streak = 0,
+            Mode::Failsafe => self.streak = 0,
             _ => {}
         }
         let own = self.failsafe.command(t_s, state);
         match (self.mode, fresh) {
-            (HANDOVER, Some(w)) => {
+            (Mode::Handover, Some(w)) => {
                 self.blended += 1;
                 let share = f64::from(self.blended) / f64::from(self.handover);
                 if self.blended >= self.handover {
-                    self.enter(NORMAL, tick);
+                    self.enter(Mode::Normal, tick);
                     self.failsafe.release();
                     self.held = w;
                 }
@@ -333,18 +343,18 @@ mod watchdog_tests {
         // Stage 1: late commands, the last is held.
         for k in 1..=125 {
             assert_eq!(w.wrench(k * 2 * MS, k, 0.0, &s, None, false), cmd);
-            assert_eq!(w.mode(), NORMAL);
+            assert_eq!(w.mode(), Mode::Normal);
         }
         // Stage 2: more than 250 ms without a fresh command.
         w.wrench(252 * MS, 126, 0.252, &s, None, false);
-        assert_eq!((w.mode(), w.mode_since_tick()), (FAILSAFE, 126));
+        assert_eq!((w.mode(), w.mode_since_tick()), (Mode::Failsafe, 126));
         // Nine fresh commands are not enough; the tenth starts the hand-over.
         for k in 127..136 {
             w.wrench(k * 2 * MS, k, 0.0, &s, Some(cmd), false);
-            assert_eq!(w.mode(), FAILSAFE);
+            assert_eq!(w.mode(), Mode::Failsafe);
         }
         w.wrench(272 * MS, 136, 0.0, &s, Some(cmd), false);
-        assert_eq!(w.mode(), HANDOVER);
+        assert_eq!(w.mode(), Mode::Handover);
         let mut last = w.wrench(274 * MS, 137, 0.0, &s, Some(cmd), false).thrust_n;
         for k in 138..161 {
             let now = w.wrench(k * 2 * MS, k, 0.0, &s, Some(cmd), false).thrust_n;
@@ -354,7 +364,7 @@ mod watchdog_tests {
             );
             last = now;
         }
-        assert_eq!(w.mode(), NORMAL);
+        assert_eq!(w.mode(), Mode::Normal);
         assert_eq!(w.wrench(400 * MS, 162, 0.0, &s, Some(cmd), false), cmd);
     }
 
@@ -364,10 +374,10 @@ mod watchdog_tests {
         let cmd = Wrench::new(12.0, Vector3::zeros());
         w.wrench(0, 0, 0.0, &s, Some(cmd), false);
         w.wrench(2 * MS, 1, 0.002, &s, Some(cmd), true);
-        assert_eq!(w.mode(), FAILSAFE);
+        assert_eq!(w.mode(), Mode::Failsafe);
         for k in 2..40 {
             w.wrench(k * 2 * MS, k, 0.0, &s, Some(cmd), true);
         }
-        assert_eq!(w.mode(), FAILSAFE);
+        assert_eq!(w.mode(), Mode::Failsafe);
     }
 }

@@ -15,11 +15,11 @@ pub mod attitude;
 mod dynamics;
 pub mod failsafe;
 mod mixer;
-pub mod node;
 mod plant;
 pub mod setpoint;
 mod state;
 
+pub use failsafe::{Failsafe, FailsafeParams, Mode, Watchdog};
 pub use mixer::{Allocation, Mixer};
 pub use plant::{Plant, StepReport};
 pub use state::{State, Wrench};

@@ -9,34 +9,48 @@
 //!   with a warning when the system refuses.
 //! - [`cpu_time_ns`]: this process's CPU time, to report CPU use.
 //! - [`stop_on_signals`]: the flag a process's loop polls to end cleanly on SIGINT or SIGTERM.
+//! - [`set_parent_death_signal`] and [`parent_pid`]: a child process that ends with its parent.
+//!
+//! The system calls go through `rustix`, which checks their arguments in its types; the one
+//! left on `libc` is `sched_setscheduler`, which `rustix` does not offer.
+//!
+//! With the `clap` feature, [`RtArgs`] derives `clap::Args`, so that a binary can flatten the
+//! scheduling options into its command line.
 
 use std::io;
+use std::num::NonZeroU64;
+use std::os::fd::{AsFd, BorrowedFd, RawFd};
+
+use rustix::event::{PollFd, PollFlags};
+use rustix::time::{ClockId, Timespec};
+
+/// A signal number, as [`set_parent_death_signal`] takes it (`rt::Signal::TERM`, ...).
+pub use rustix::process::Signal;
 
 /// `CLOCK_MONOTONIC` in nanoseconds: comparable between processes on one machine.
 #[inline]
 pub fn now_ns() -> u64 {
-    clock_ns(libc::CLOCK_MONOTONIC)
+    clock_ns(ClockId::Monotonic)
 }
 
 /// CPU time this process has used, in nanoseconds.
 pub fn cpu_time_ns() -> u64 {
-    clock_ns(libc::CLOCK_PROCESS_CPUTIME_ID)
+    clock_ns(ClockId::ProcessCPUTime)
 }
 
-fn clock_ns(clock: libc::clockid_t) -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid timespec; both clocks exist on every Linux.
-    unsafe { libc::clock_gettime(clock, &mut ts) };
+#[inline]
+fn clock_ns(clock: ClockId) -> u64 {
+    // Both clocks exist on every Linux, so `clock_gettime` cannot fail here.
+    let ts = rustix::time::clock_gettime(clock);
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
-fn timespec(ns: u64) -> libc::timespec {
-    libc::timespec {
-        tv_sec: (ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (ns % 1_000_000_000) as libc::c_long,
+#[inline]
+fn timespec(ns: u64) -> Timespec {
+    Timespec {
+        // u64::MAX / 1e9 fits an i64.
+        tv_sec: (ns / 1_000_000_000) as i64,
+        tv_nsec: (ns % 1_000_000_000) as i64,
     }
 }
 
@@ -44,43 +58,45 @@ fn timespec(ns: u64) -> libc::timespec {
 /// interrupts the sleep, so that loops can look at their stop flag.
 #[inline]
 pub fn sleep_until_ns(deadline_ns: u64) -> bool {
-    let ts = timespec(deadline_ns);
-    // SAFETY: valid timespec, null remainder (not used with TIMER_ABSTIME).
-    let rc = unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        )
-    };
-    rc == 0
+    rustix::thread::clock_nanosleep_absolute(ClockId::Monotonic, &timespec(deadline_ns)).is_ok()
 }
 
 /// Waits until `fd` is readable or `CLOCK_MONOTONIC` passes `deadline_ns`; `Ok(true)` when
 /// readable. A signal ends the wait early with `Ok(false)`.
+///
+/// `fd` must stay open during the call; a negative `fd` is ignored, as `poll(2)` does, so that
+/// the call only waits for the deadline. [`wait_fd_readable`] takes a borrowed descriptor.
 #[inline]
-pub fn wait_readable(fd: i32, deadline_ns: u64) -> io::Result<bool> {
-    let now = now_ns();
-    let remaining = timespec(deadline_ns.saturating_sub(now));
-    let mut pfd = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    // SAFETY: one valid pollfd, valid timeout, no signal mask change.
-    let rc = unsafe { libc::ppoll(&mut pfd, 1, &remaining, std::ptr::null()) };
-    match rc {
-        1.. => Ok(pfd.revents & libc::POLLIN != 0),
-        0 => Ok(false),
-        _ => {
-            let e = io::Error::last_os_error();
-            if e.kind() == io::ErrorKind::Interrupted {
-                Ok(false)
-            } else {
-                Err(e)
-            }
-        }
+pub fn wait_readable(fd: RawFd, deadline_ns: u64) -> io::Result<bool> {
+    if fd < 0 {
+        return poll_until(&mut [], deadline_ns);
+    }
+    // SAFETY: `fd` is not negative (so not -1), the caller keeps it open for the call (see
+    // above), and the borrow ends with this call. It is only handed to `ppoll`, which neither
+    // reads, writes nor closes it; were it closed after all, the kernel would answer POLLNVAL
+    // (not readable), as it did for the raw `libc::ppoll` this replaces.
+    let fd = unsafe { BorrowedFd::borrow_raw(fd) };
+    wait_fd_readable(fd, deadline_ns)
+}
+
+/// [`wait_readable`] for a descriptor whose ownership the type system knows.
+#[inline]
+pub fn wait_fd_readable(fd: impl AsFd, deadline_ns: u64) -> io::Result<bool> {
+    poll_until(
+        &mut [PollFd::from_borrowed_fd(fd.as_fd(), PollFlags::IN)],
+        deadline_ns,
+    )
+}
+
+/// `ppoll` until `deadline_ns`: whether the first descriptor became readable.
+#[inline]
+fn poll_until(fds: &mut [PollFd<'_>], deadline_ns: u64) -> io::Result<bool> {
+    let remaining = timespec(deadline_ns.saturating_sub(now_ns()));
+    match rustix::event::poll(fds, Some(&remaining)) {
+        Ok(0) => Ok(false),
+        Ok(_) => Ok(fds[0].revents().contains(PollFlags::IN)),
+        Err(rustix::io::Errno::INTR) => Ok(false),
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -141,13 +157,12 @@ impl RtOptions {
             }
         }
         if let Some(ns) = self.timer_slack_ns {
-            // SAFETY: PR_SET_TIMERSLACK takes one unsigned long.
-            if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns.max(1) as libc::c_ulong, 0, 0, 0) }
-                != 0
-            {
+            // 0 would restore the default slack, hence at least 1 ns.
+            let slack = NonZeroU64::new(ns.max(1));
+            if let Err(e) = rustix::thread::set_current_timer_slack(slack) {
                 warnings.push(RtWarning::TimerSlack {
                     ns,
-                    source: io::Error::last_os_error(),
+                    source: e.into(),
                 });
             }
         }
@@ -165,18 +180,18 @@ impl RtOptions {
             }
         }
         if self.lock_memory {
-            // SAFETY: plain flags.
-            if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
-                warnings.push(RtWarning::LockMemory {
-                    source: io::Error::last_os_error(),
-                });
+            use rustix::mm::MlockAllFlags;
+            if let Err(e) = rustix::mm::mlockall(MlockAllFlags::CURRENT | MlockAllFlags::FUTURE) {
+                warnings.push(RtWarning::LockMemory { source: e.into() });
             }
         }
         if let Some(priority) = self.fifo_priority {
             let param = libc::sched_param {
                 sched_priority: i32::from(priority.clamp(1, 99)),
             };
-            // SAFETY: valid param for the calling process (pid 0).
+            // SAFETY: `rustix` has no `sched_setscheduler`. The call only reads `param`, a valid
+            // `sched_param` that lives across the call; pid 0 is the calling thread; a policy or
+            // priority the kernel refuses comes back as -1 with errno, read right below.
             if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
                 warnings.push(RtWarning::Fifo {
                     priority,
@@ -188,10 +203,34 @@ impl RtOptions {
     }
 }
 
-/// Current timer slack of this thread, ns.
+/// Current timer slack of this thread, ns (`u64::MAX` should the kernel refuse to tell).
 pub fn timer_slack_ns() -> u64 {
-    // SAFETY: PR_GET_TIMERSLACK takes no arguments.
-    unsafe { libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0) as u64 }
+    rustix::thread::current_timer_slack().unwrap_or(u64::MAX)
+}
+
+/// Asks the kernel to send `signal` to this process when its parent dies (`None` clears the
+/// request): `prctl(PR_SET_PDEATHSIG)`. Call it in the child, typically in a
+/// `std::os::unix::process::CommandExt::pre_exec` hook (it is one system call, async-signal
+/// safe); the request survives `execve` (but for set-user-ID programs) and is not inherited
+/// by `fork`.
+///
+/// Two caveats of the kernel's: "parent" is the *thread* that forked this process, so spawn
+/// long-lived children from a thread that outlives them (the main thread); and a parent that
+/// died before the call sends nothing, so compare [`parent_pid`] with the expected parent
+/// right after it.
+pub fn set_parent_death_signal(signal: Option<Signal>) -> io::Result<()> {
+    Ok(rustix::process::set_parent_process_death_signal(signal)?)
+}
+
+/// The signal [`set_parent_death_signal`] asked for, if any: `prctl(PR_GET_PDEATHSIG)`.
+pub fn parent_death_signal() -> io::Result<Option<Signal>> {
+    Ok(rustix::process::parent_process_death_signal()?)
+}
+
+/// The parent's process id, `None` when the parent is outside this PID namespace (or this is
+/// its init process). Once the parent died, this is the reaper that adopted the process.
+pub fn parent_pid() -> Option<u32> {
+    rustix::process::getppid().map(|pid| pid.as_raw_nonzero().get().unsigned_abs())
 }
 
 #[cfg(test)]
@@ -206,22 +245,145 @@ mod tests {
     }
 
     #[test]
+    fn absolute_sleeps_never_wake_before_their_deadlines() {
+        // Offsets from 0 to ~250 µs, and some deadlines already past (which return at once).
+        for i in 0..400u64 {
+            let deadline = if i % 10 == 9 {
+                now_ns().saturating_sub(i * 1_000)
+            } else {
+                now_ns() + (i * 7_919) % 250_000
+            };
+            assert!(sleep_until_ns(deadline), "interrupted at {i}");
+            let woke = now_ns();
+            assert!(woke >= deadline, "woke {} ns early at {i}", deadline - woke);
+        }
+    }
+
+    #[test]
     fn wait_readable_times_out_on_a_silent_pipe_and_sees_data() {
-        let mut fds = [0; 2];
-        // SAFETY: fds has room for two descriptors.
-        assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+        use std::io::Write;
+        use std::os::fd::AsRawFd;
+        let (reader, mut writer) = std::io::pipe().unwrap();
         let start = now_ns();
-        assert!(!wait_readable(fds[0], start + 1_000_000).unwrap());
+        assert!(!wait_readable(reader.as_raw_fd(), start + 1_000_000).unwrap());
         let waited = now_ns() - start;
         assert!(waited >= 1_000_000, "returned after {waited} ns");
-        // SAFETY: writing one byte from a valid buffer.
-        assert_eq!(unsafe { libc::write(fds[1], b"x".as_ptr().cast(), 1) }, 1);
-        assert!(wait_readable(fds[0], now_ns() + 1_000_000_000).unwrap());
-        // SAFETY: closing our own descriptors.
-        unsafe {
-            libc::close(fds[0]);
-            libc::close(fds[1]);
+        writer.write_all(b"x").unwrap();
+        assert!(wait_readable(reader.as_raw_fd(), now_ns() + 1_000_000_000).unwrap());
+        assert!(wait_fd_readable(&reader, now_ns() + 1_000_000_000).unwrap());
+    }
+
+    #[test]
+    fn wait_fd_readable_times_out_and_a_closed_writer_is_not_data() {
+        let (reader, writer) = std::io::pipe().unwrap();
+        let start = now_ns();
+        assert!(!wait_fd_readable(&reader, start + 2_000_000).unwrap());
+        assert!(now_ns() - start >= 2_000_000);
+        // A hang-up alone (POLLHUP) does not count as readable, as before.
+        drop(writer);
+        let start = now_ns();
+        assert!(!wait_fd_readable(&reader, start + 1_000_000_000).unwrap());
+        assert!(
+            now_ns() - start < 1_000_000_000,
+            "the hang-up did not end the wait"
+        );
+    }
+
+    #[test]
+    fn a_negative_fd_only_waits_for_the_deadline() {
+        let start = now_ns();
+        assert!(!wait_readable(-1, start + 1_000_000).unwrap());
+        assert!(now_ns() - start >= 1_000_000);
+    }
+
+    #[test]
+    fn a_signal_cuts_sleeps_and_waits_short() {
+        use std::os::unix::thread::JoinHandleExt;
+        use std::sync::{Arc, atomic::AtomicBool, atomic::Ordering};
+        // A handler, so that SIGUSR2 interrupts instead of killing the test process.
+        let seen = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGUSR2, Arc::clone(&seen)).unwrap();
+        let done = Arc::new(AtomicBool::new(false));
+        let sleeper = {
+            let done = Arc::clone(&done);
+            std::thread::spawn(move || {
+                let (reader, _writer) = std::io::pipe().unwrap();
+                // Without the early return these take 60 s each, and the test fails below.
+                let slept = sleep_until_ns(now_ns() + 60_000_000_000);
+                let waited = wait_fd_readable(&reader, now_ns() + 60_000_000_000).unwrap();
+                done.store(true, Ordering::SeqCst);
+                (slept, waited)
+            })
+        };
+        let thread = sleeper.as_pthread_t();
+        let give_up = now_ns() + 30_000_000_000;
+        while !done.load(Ordering::SeqCst) {
+            assert!(
+                now_ns() < give_up,
+                "a signal did not end the sleep or the wait"
+            );
+            // SAFETY: the thread is joined only below, so `thread` is a valid pthread_t (its
+            // thread may have just ended: the result is not looked at); SIGUSR2 has a handler.
+            let _ = unsafe { libc::pthread_kill(thread, libc::SIGUSR2) };
+            // A repeat, not a synchronisation: the signal may land before a call blocks.
+            sleep_until_ns(now_ns() + 1_000_000);
         }
+        assert_eq!(sleeper.join().unwrap(), (false, false));
+        assert!(seen.load(Ordering::SeqCst));
+    }
+
+    #[test]
+    fn the_parent_death_signal_round_trips() {
+        assert_eq!(parent_death_signal().unwrap(), None);
+        set_parent_death_signal(Some(Signal::USR1)).unwrap();
+        assert_eq!(parent_death_signal().unwrap(), Some(Signal::USR1));
+        set_parent_death_signal(None).unwrap();
+        assert_eq!(parent_death_signal().unwrap(), None);
+    }
+
+    #[test]
+    fn a_child_dies_with_the_thread_that_spawned_it() {
+        use std::os::unix::process::{CommandExt, ExitStatusExt};
+        use std::process::Command;
+        let me = std::process::id();
+        // The spawning thread is alive while `pre_exec` runs (spawn waits for the exec), so
+        // the request cannot miss the parent; the thread's exit then sends SIGKILL.
+        let mut child = std::thread::spawn(move || {
+            let mut command = Command::new("sleep");
+            command.arg("30");
+            // SAFETY: the hook makes two system calls (prctl, getppid) and builds an
+            // `io::Error` from a raw errno: no allocation, no lock, async-signal safe.
+            unsafe {
+                command.pre_exec(move || {
+                    set_parent_death_signal(Some(Signal::KILL))?;
+                    if parent_pid() == Some(me) {
+                        Ok(())
+                    } else {
+                        Err(io::Error::from_raw_os_error(libc::ESRCH))
+                    }
+                });
+            }
+            command.spawn().unwrap()
+        })
+        .join()
+        .unwrap();
+        // Were the signal not sent, `sleep` would exit normally after 30 s.
+        let status = child.wait().unwrap();
+        assert_eq!(status.signal(), Some(libc::SIGKILL), "{status:?}");
+    }
+
+    #[test]
+    fn parent_pid_agrees_with_proc() {
+        let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+        // pid (comm) state ppid ...: the name may hold spaces, so start after its ')'.
+        let after_name = &stat[stat.rfind(')').unwrap() + 1..];
+        let ppid: u32 = after_name
+            .split_whitespace()
+            .nth(1)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(parent_pid(), Some(ppid).filter(|&p| p != 0));
     }
 
     #[test]
@@ -249,24 +411,26 @@ mod tests {
     }
 }
 
-/// The scheduling options every loop process takes on its command line.
-#[derive(Debug, Clone, clap::Args)]
+/// The scheduling options every loop process takes on its command line (a `clap::Args` with
+/// the `clap` feature).
+#[derive(Debug, Clone)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
 pub struct RtArgs {
     /// Pin the process to this CPU.
-    #[arg(long)]
+    #[cfg_attr(feature = "clap", arg(long))]
     pub cpu: Option<usize>,
     /// Run under SCHED_FIFO at this priority (1-99); refused without CAP_SYS_NICE, with a warning.
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    #[cfg_attr(feature = "clap", arg(long, value_parser = clap::value_parser!(u8).range(1..=99)))]
     pub rt_priority: Option<u8>,
     /// Keep the default timer slack (50 µs for SCHED_OTHER) instead of lowering it to 1 ns.
-    #[arg(long)]
+    #[cfg_attr(feature = "clap", arg(long))]
     pub keep_timer_slack: bool,
     /// Lock all memory (mlockall) so that no page fault lands in the loop.
-    #[arg(long)]
+    #[cfg_attr(feature = "clap", arg(long))]
     pub lock_memory: bool,
     /// Hold /dev/cpu_dma_latency at 0 while running (keeps CPUs out of idle states, as
     /// cyclictest does; system-wide, needs root).
-    #[arg(long)]
+    #[cfg_attr(feature = "clap", arg(long))]
     pub no_idle_states: bool,
 }
 
@@ -346,9 +510,10 @@ pub fn stop_on_signals() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
 /// real-time process (they inherit its policy otherwise).
 pub fn demote_current_thread() {
     let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: pid 0 is the calling thread; plain values.
-    unsafe {
-        libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
-        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
-    }
+    // SAFETY: `rustix` has no `sched_setscheduler`. The call only reads `param`, a valid
+    // `sched_param` that lives across the call; pid 0 is the calling thread. Best effort: a
+    // refusal leaves the thread as it was.
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
+    // Linux applies PRIO_PROCESS with pid 0 ("None") to the calling thread. Best effort too.
+    let _ = rustix::process::setpriority_process(None, 10);
 }

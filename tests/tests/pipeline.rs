@@ -6,8 +6,8 @@ use std::time::Duration;
 
 use controller::{ControllerKind, Gains};
 use quadloop_tests::{Processes, launch, leftovers, processes_on, stderr, summary, unique_domain};
+use runner::trace::Trace;
 use scenario::Scenario;
-use tuner::trace::Trace;
 
 const LAUNCH_TIMEOUT: Duration = Duration::from_secs(120);
 
@@ -115,16 +115,16 @@ fn realtime_flight_of_two_seconds() {
 }
 
 /// The offline trace of `controller` on `scenario`.
-fn offline(kind: ControllerKind, scenario: &str) -> (Trace, tuner::EpisodeResult) {
+fn offline(kind: ControllerKind, scenario: &str) -> (Trace, runner::EpisodeResult) {
     let scenario = Scenario::builtin(scenario).unwrap();
     let mut trace = Trace::with_capacity(scenario.steps());
-    let result = tuner::fly(&scenario, &Gains::load(kind, None).unwrap(), &mut trace);
+    let result = runner::fly(&scenario, &Gains::load(kind, None).unwrap(), &mut trace);
     (trace, result)
 }
 
 /// Compares the monitor's samples.csv with the offline trace bit for bit: f64s are printed in
 /// their shortest round-trip form, so equal text is equal bits.
-fn assert_bitwise_equal(out: &Path, trace: &Trace, result: &tuner::EpisodeResult) {
+fn assert_bitwise_equal(out: &Path, trace: &Trace, result: &runner::EpisodeResult) {
     let columns = [
         "x_m",
         "y_m",

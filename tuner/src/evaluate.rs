@@ -7,8 +7,9 @@ use metrics::{ChannelStats, Itae};
 use scenario::Scenario;
 use serde::Serialize;
 
-use crate::trace::Trace;
-use crate::{EpisodeResult, Outcome, TunerError, fly, report};
+use crate::{TunerError, report};
+use runner::trace::Trace;
+use runner::{EpisodeResult, Outcome, fly};
 
 /// One flown episode with its trace.
 #[derive(Debug, Clone)]

@@ -9,7 +9,7 @@ use scenario::Scenario;
 use serde::Serialize;
 
 use crate::pso::Bounds;
-use crate::{EpisodeResult, fly};
+use runner::{EpisodeResult, fly};
 
 /// Which half of the ASTSMC is tuned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

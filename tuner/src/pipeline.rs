@@ -1,8 +1,9 @@
 //! The PSO's pipeline route: every candidate flown through running `plant` and `controller`
 //! processes in lockstep. The tuner sends the candidate's gains on the gains topic and asks the
 //! plant (`plant --serve`) for an episode that must be flown with them; it then reads the
-//! episode's states and commands off the bus and scores them with the offline runner's
-//! [`Accumulator`], so the fitness is the in-process one, bit for bit.
+//! episode's states and commands off the bus and scores them with the monitor's [`Tracker`],
+//! which scores with the offline runner's accumulator, so the fitness is the in-process one, bit
+//! for bit.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -10,13 +11,9 @@ use std::time::Duration;
 
 use bus::payload::{EpisodeSample, GainsSample};
 use bus::{Bus, CommandSample, Depth, Domain, Inbox, Outbox, StateSample};
-use controller::ReferencePoint;
-use nalgebra::{Quaternion, Vector3};
-use plant::Wrench;
-use plant::node::state_from_body;
+use monitor::Tracker;
 
 use crate::TunerError;
-use crate::episode::Accumulator;
 use crate::fitness::Problem;
 use crate::pso::BatchEvaluator;
 
@@ -136,67 +133,53 @@ impl<'a> Pipeline<'a> {
         })?;
         self.episodes.send(&EpisodeSample { id, gains_id: id })?;
 
-        let mut episode = Accumulator::new(&self.problem.scenario);
-        let mut stopped = false;
-        let mut pending: Option<StateSample> = None;
+        let mut tracker = Tracker::for_horizon(self.problem.scenario.duration_s);
+        // The run and tick of the newest state of this episode: a command is scored once its
+        // state has been seen, and dropped when it belongs to another run.
+        let mut last: Option<(u64, u64)> = None;
         let mut held: Option<CommandSample> = None;
+        let mut ended = false;
         let deadline = rt::now_ns() + EPISODE_TIMEOUT_NS;
         loop {
             // States and commands interleaved by tick (see the monitor's receive loop).
-            let mut ended = false;
             loop {
                 while let Some(c) = held
                     .take()
                     .map_or_else(|| self.commands.take(), |c| Ok(Some(c)))?
                 {
-                    let Some(s) = pending.filter(|s| {
-                        s.header.run_id == c.header.run_id && s.header.tick == c.header.state_tick
-                    }) else {
-                        if pending.is_none_or(|s| {
-                            c.header.state_tick > s.header.tick
-                                && s.header.run_id == c.header.run_id
-                        }) {
-                            held = Some(c);
-                            break;
-                        }
-                        continue;
+                    let Some((run, tick)) = last else {
+                        held = Some(c);
+                        break;
                     };
-                    pending = None;
+                    if c.header.run_id != run {
+                        continue;
+                    }
+                    if c.header.state_tick > tick {
+                        held = Some(c);
+                        break;
+                    }
                     if c.header.gains_id != id {
                         return Err(TunerError::Process(format!(
                             "the controller flew gains {} in the episode for gains {id}",
                             c.header.gains_id
                         )));
                     }
-                    if !stopped {
-                        let reference = ReferencePoint {
-                            position_m: Vector3::from(c.body.reference_position_m),
-                            yaw_rad: c.body.reference_yaw_rad,
-                            ..ReferencePoint::default()
-                        };
-                        let [w, i, j, k] = c.body.attitude_setpoint;
-                        let (_, divergence) = episode.record(
-                            s.header.sim_time_s,
-                            &state_from_body(&s.body),
-                            &reference,
-                            &Wrench::from_array(c.body.u),
-                            &Quaternion::new(w, i, j, k),
-                        );
-                        // The offline runner stops at a divergence; the plant flies on, unread.
-                        stopped = divergence.is_some();
-                    }
+                    tracker.on_command(&c);
                 }
-                // The end of the run comes after its last command, which is handled on the next
-                // pass of this loop.
+                // The end of the run comes after its last command, which the pass above has
+                // scored once the end is seen.
+                if ended {
+                    return Ok(self.problem.objective.of(&tracker.figures()));
+                }
                 match self.states.take()? {
                     Some(s) if s.header.episode_id != id => {}
                     Some(s) if s.is_end_of_run() => ended = true,
-                    Some(s) => pending = Some(s),
+                    Some(s) => {
+                        last = Some((s.header.run_id, s.header.tick));
+                        tracker.on_state(&s);
+                    }
                     None => break,
                 }
-            }
-            if ended {
-                return Ok(self.problem.objective.of(&episode.finish()));
             }
             if rt::now_ns() > deadline {
                 return Err(TunerError::Process(format!(

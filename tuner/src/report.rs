@@ -7,8 +7,8 @@ use controller::ControllerKind;
 use plant::attitude;
 use plots::{Figure, LineStyle, Panel, PlotError, Series};
 
-use crate::trace::{Trace, TraceRow};
-use crate::{EpisodeResult, Outcome};
+use runner::trace::{Trace, TraceRow};
+use runner::{EpisodeResult, Outcome};
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 const CHANNELS: [&str; 6] = ["x", "y", "z", "q1", "q2", "q3"];

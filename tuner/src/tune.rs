@@ -10,10 +10,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use plots::{Axis, Figure, LineStyle, Panel, Series};
 use serde::Serialize;
 
+use crate::TunerError;
 use crate::fitness::{Objective, Problem, Target};
 use crate::paper::{Paper, PsoRow};
 use crate::pso::{self, BatchEvaluator, Bounds, IterationStats, PsoConfig, PsoResult};
-use crate::{TunerError, fly};
+use runner::fly;
 
 /// One PSO run and how long it took.
 #[derive(Debug, Clone, Serialize)]

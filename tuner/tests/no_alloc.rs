@@ -57,7 +57,7 @@ fn plant_step_controller_update_and_episode_do_not_allocate() {
             });
             assert_eq!(n, 0, "{kind} on {name}: {n} allocations in the loop");
             let n = allocations_during(|| {
-                let result = tuner::fly(&scenario, &gains, &mut ());
+                let result = runner::fly(&scenario, &gains, &mut ());
                 assert!(!result.failed());
             });
             assert_eq!(n, 0, "{kind} on {name}: {n} allocations in an episode");

@@ -13,7 +13,7 @@ fn episode(c: &mut Criterion) {
     for kind in ControllerKind::ALL {
         let gains = Gains::load(kind, None).expect("built-in gains");
         c.bench_function(&format!("episode_10s_{kind}"), |b| {
-            b.iter(|| tuner::fly(black_box(&scenario), black_box(&gains), &mut ()))
+            b.iter(|| runner::fly(black_box(&scenario), black_box(&gains), &mut ()))
         });
     }
 }

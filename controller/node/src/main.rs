@@ -4,8 +4,8 @@ use std::process::ExitCode;
 
 use bus::{DEFAULT_DOMAIN, Domain, WaitArgs};
 use clap::Parser;
-use controller::node::{self, ControllerConfig};
 use controller::{ControllerKind, Gains};
+use controller_node::{self as node, ControllerConfig};
 use rt::RtArgs;
 use scenario::Scenario;
 

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use bus::{DEFAULT_DOMAIN, Domain};
 use clap::Parser;
-use monitor::node::{self, MonitorConfig};
+use monitor_node::{self as node, MonitorConfig};
 
 /// Watches the plant-controller loop on a domain from off its path; writes summary.json,
 /// latency.hgrm, samples.csv and plots when the flight ends or on SIGINT/SIGTERM.

@@ -1,4 +1,5 @@
-//! The `monitor` process: drains both topics off the loop's path, and reports.
+//! The `monitor` process: drains both topics off the loop's path, and reports. The figures, the
+//! files and the plots are the `monitor` crate's; this crate is the process shell around them.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -6,12 +7,12 @@ use std::time::Duration;
 
 use bus::payload::mode;
 use bus::payload::{loop_flags, state_flags};
-use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample, Watcher};
+use bus::{Bus, CommandSample, Depth, Domain, StateSample, Watcher};
 
-use crate::events::{Event, EventKind, mode_name};
-use crate::summary::SCHEMA;
-use crate::{
-    LatencyHistogram, Recorder, SequenceAccount, Summary, Tracker, report, wake_latency_ns,
+use monitor::events::{Event, EventKind, mode_name};
+use monitor::{
+    Histograms, MonitorError, Recorder, SCHEMA, SequenceAccount, Summary, Tracker, io_error,
+    report, wake_latency_ns,
 };
 
 /// The monitor drains both topics on its own schedule instead of waking with every sample (its
@@ -28,37 +29,6 @@ pub struct MonitorConfig {
     pub out_dir: PathBuf,
     /// Print a one-line status this often (None: never).
     pub status_every: Option<Duration>,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum MonitorError {
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    #[error("cannot write {}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error(transparent)]
-    Plot(#[from] plots::PlotError),
-}
-
-pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> MonitorError + '_ {
-    move |source| MonitorError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
-/// Every histogram the monitor keeps.
-#[derive(Debug, Clone, Default)]
-pub struct Histograms {
-    pub latency: LatencyHistogram,
-    pub period: LatencyHistogram,
-    pub period_jitter: LatencyHistogram,
-    pub wake_latency: LatencyHistogram,
-    pub compute: LatencyHistogram,
-    pub response: LatencyHistogram,
 }
 
 /// What the receive loop has seen so far.
@@ -310,8 +280,8 @@ impl Watch {
             state,
             command,
             unpaired_commands: self.tracker.unpaired,
-            itae: self.tracker.itae.into(),
-            inputs: self.tracker.control.channels(),
+            itae: self.tracker.figures().itae.into(),
+            inputs: self.tracker.figures().control.channels(),
             final_position_error_m: self.tracker.last_error.map_or(0.0, |e| e.position_m.norm()),
             plant_heap_allocations: last.header.loop_figures.heap_allocations,
             controller_heap_allocations: self.controller_heap_allocations,

@@ -1,14 +1,15 @@
-//! The `controller` process: answers every state on the bus with a command. Everything else in
-//! this crate is pure; this module is the process shell around it (see `docs/pipeline.md`).
+//! The `controller` process: answers every state on the bus with a command. The control laws of
+//! the `controller` crate are pure; this crate is the process shell around them (see
+//! `docs/pipeline.md`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use bus::payload::{CommandBody, CommandHeader, GainsSample, command_flags, state_flags};
 use bus::{ArrivalPredictor, Bus, BusError, CommandSample, Depth, Domain, StateSample, Waiter};
-use plant::node::state_from_body;
 use scenario::Scenario;
 
-use crate::{AnyController, ControlInput, Controller, ControllerKind, Gains, Trajectory};
+use controller::{AnyController, ControlInput, Controller, ControllerKind, Gains, Trajectory};
+use plant::State;
 
 /// How often the loop looks at its stop flag while no state arrives.
 const IDLE_CHECK_NS: u64 = 100_000_000;
@@ -253,7 +254,7 @@ pub fn run(
         last = Some((h.run_id, h.tick));
 
         let compute_start = rt::now_ns();
-        let plant_state = state_from_body(&state.body);
+        let plant_state = State::from(&state.body);
         let reference = trajectory.sample(h.sim_time_s);
         let out = controller.update(&ControlInput {
             t_s: h.sim_time_s,

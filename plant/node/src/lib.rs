@@ -1,17 +1,16 @@
-//! The `plant` process: the model on a periodic clock, publishing its state and flying the
-//! controller's commands over the bus. Everything else in this crate is pure; this module is the
-//! process shell around it (see `docs/pipeline.md`).
+//! The `plant` process: the model of the `plant` crate on a periodic clock, publishing its state
+//! and flying the controller's commands over the bus. The model is pure; this crate is the process
+//! shell around it: the clock, the ports, the watchdog's inputs (see `docs/pipeline.md`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use bus::payload::{EpisodeSample, LoopFigures, StateBody, StateHeader, loop_flags, state_flags};
+use bus::payload::{EpisodeSample, LoopFigures, StateHeader, loop_flags, state_flags};
 use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample, Waiter, Watcher};
-use nalgebra::{Quaternion, Vector3, Vector4};
+use nalgebra::Vector3;
 use scenario::Scenario;
 
-use crate::failsafe::{Failsafe, FailsafeParams, Watchdog};
-use crate::{Plant, State, Wrench};
+use plant::{Failsafe, FailsafeParams, Plant, Watchdog, Wrench};
 
 /// How the `plant` process runs.
 #[derive(Debug, Clone)]
@@ -71,29 +70,6 @@ pub enum PlantError {
         "lockstep: no command for state {seq} within {timeout_ms} ms; is the controller running?"
     )]
     LockstepStalled { seq: u64, timeout_ms: u64 },
-}
-
-/// The bus body of a plant state.
-pub fn state_body(s: &State) -> StateBody {
-    StateBody {
-        position_m: s.position_m.into(),
-        velocity_m_s: s.velocity_m_s.into(),
-        attitude: [s.attitude.w, s.attitude.i, s.attitude.j, s.attitude.k],
-        body_rate_rad_s: s.body_rate_rad_s.into(),
-        rotor_speed_rad_s: s.rotor_speed_rad_s.into(),
-    }
-}
-
-/// The plant state a bus body carries (the exact same numbers).
-pub fn state_from_body(b: &StateBody) -> State {
-    let [w, i, j, k] = b.attitude;
-    State {
-        position_m: Vector3::from(b.position_m),
-        velocity_m_s: Vector3::from(b.velocity_m_s),
-        attitude: Quaternion::new(w, i, j, k),
-        body_rate_rad_s: Vector3::from(b.body_rate_rad_s),
-        rotor_speed_rad_s: Vector4::from(b.rotor_speed_rad_s),
-    }
 }
 
 /// Flies `config.scenario` until its end or until `stop` is set.
@@ -233,14 +209,14 @@ fn fly(
                 dt_s: dt,
                 deadline_ns: deadline,
                 publish_stamp_ns: stamp,
-                mode: watchdog.mode(),
+                mode: bus::mode_to_wire(watchdog.mode()),
                 flags,
                 mode_since_tick: watchdog.mode_since_tick(),
                 episode_id: episode.id,
                 gains_id: episode.gains_id,
                 loop_figures: figures,
             },
-            body: state_body(plant.state()),
+            body: plant.state().into(),
         };
         states.send(&state)?;
         report.published += 1;
@@ -301,7 +277,7 @@ fn fly(
             dt_s: dt,
             deadline_ns: 0,
             publish_stamp_ns: rt::now_ns(),
-            mode: watchdog.mode(),
+            mode: bus::mode_to_wire(watchdog.mode()),
             flags: flags
                 | state_flags::END_OF_RUN
                 | if report.stopped_early {
@@ -314,7 +290,7 @@ fn fly(
             gains_id: episode.gains_id,
             loop_figures: figures,
         },
-        body: state_body(plant.state()),
+        body: plant.state().into(),
     };
     states.send(&end)?;
     report.published += 1;

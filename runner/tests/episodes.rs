@@ -1,9 +1,8 @@
 //! Closed-loop behaviour of the shipped controllers on the paper's scenarios.
 
 use controller::{ControllerKind, Gains};
+use runner::{DIVERGENCE_PENALTY, Divergence, Outcome, fly};
 use scenario::Scenario;
-use tuner::episode::{DIVERGENCE_PENALTY, Divergence};
-use tuner::{Outcome, fly};
 
 #[test]
 fn astsmc_and_pid_track_the_nominal_helix() {
@@ -30,7 +29,7 @@ fn every_controller_and_scenario_is_stable_or_reported_failed() {
             let fitness = r.penalised(r.itae.position_total());
             assert!(fitness.is_finite(), "{kind} on {name}");
             match r.outcome {
-                Outcome::Completed => assert!(r.max_position_error_m < tuner::episode::FLY_AWAY_M),
+                Outcome::Completed => assert!(r.max_position_error_m < runner::FLY_AWAY_M),
                 Outcome::Diverged { .. } => assert!(fitness >= DIVERGENCE_PENALTY / 2.0),
             }
             // The shipped defaults all complete the paper's experiments.

@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use bus::{DEFAULT_DOMAIN, Domain, WaitArgs};
 use clap::Parser;
-use plant::node::{self, PlantConfig};
+use plant_node::{self as node, PlantConfig};
 use rt::RtArgs;
 use scenario::Scenario;
 

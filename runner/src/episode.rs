@@ -4,7 +4,7 @@ use controller::{
     AnyController, ControlInput, ControlOutput, Controller, Gains, ReferencePoint, Trajectory,
 };
 use metrics::{ControlStats, Itae, TrackingError};
-use nalgebra::Quaternion;
+use nalgebra::{Quaternion, Vector3};
 use plant::{Plant, State, Wrench, attitude};
 use scenario::Scenario;
 use serde::{Deserialize, Serialize};
@@ -96,38 +96,46 @@ pub struct Accumulator {
 }
 
 impl Accumulator {
+    /// For an episode of `scenario`.
     pub fn new(scenario: &Scenario) -> Accumulator {
+        Accumulator::for_horizon(scenario.duration_s, scenario.dt_s)
+    }
+
+    /// For an episode of `duration_s` flown at the control period `dt_s`.
+    pub fn for_horizon(duration_s: f64, dt_s: f64) -> Accumulator {
         Accumulator {
             result: EpisodeResult {
                 outcome: Outcome::Completed,
-                duration_s: scenario.duration_s,
+                duration_s,
                 steps: 0,
                 itae: Itae::default(),
                 control: ControlStats::default(),
                 final_position_error_m: 0.0,
                 max_position_error_m: 0.0,
             },
-            dt_s: scenario.dt_s,
+            dt_s,
         }
     }
 
-    /// Records period `t_s`: the state the controller saw, the reference it tracked and what it
-    /// commanded. Returns the tracking error, and the divergence if the episode stops here.
+    /// Records period `t_s`: the state the controller saw, the reference position and yaw it
+    /// tracked and what it commanded. Returns the tracking error, and the divergence if the
+    /// episode stops here.
     #[inline]
     pub fn record(
         &mut self,
         t_s: f64,
         state: &State,
-        reference: &ReferencePoint,
+        reference: (&Vector3<f64>, f64),
         wrench: &Wrench,
         setpoint: &Quaternion<f64>,
     ) -> (TrackingError, Option<Divergence>) {
+        let (reference_m, reference_yaw_rad) = reference;
         let error = TrackingError::new(
             &state.position_m,
-            &reference.position_m,
+            reference_m,
             &state.attitude,
             setpoint,
-            reference.yaw_rad,
+            reference_yaw_rad,
         );
         let r = &mut self.result;
         r.itae.add(t_s, self.dt_s, &error);
@@ -141,6 +149,11 @@ impl Accumulator {
             r.outcome = Outcome::Diverged { at_s: t_s, reason };
         }
         (error, divergence)
+    }
+
+    /// The figures so far.
+    pub fn result(&self) -> &EpisodeResult {
+        &self.result
     }
 
     pub fn finish(self) -> EpisodeResult {
@@ -174,7 +187,7 @@ pub fn fly(scenario: &Scenario, gains: &Gains, recorder: &mut impl Recorder) -> 
         let (error, divergence) = episode.record(
             t,
             &state,
-            &reference,
+            (&reference.position_m, reference.yaw_rad),
             &output.wrench,
             &output.attitude_setpoint,
         );
