@@ -9,8 +9,8 @@ use std::process::{Command, Stdio};
 use serde::Serialize;
 
 use crate::error::BenchError;
-use crate::proc::{Proc, Waited};
-use crate::stop::Stop;
+use supervisor::Stop;
+use supervisor::{Proc, Waited};
 
 /// Histogram buckets (1 µs each); longer wake-ups are only counted, as overflows.
 pub const HISTOGRAM_US: u64 = 10_000;

@@ -12,11 +12,8 @@ pub enum BenchError {
     Bus(#[from] bus::BusError),
     #[error(transparent)]
     Plot(#[from] plots::PlotError),
-    #[error("cannot start {name}: {source}")]
-    Spawn {
-        name: String,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Supervisor(#[from] supervisor::SupervisorError),
     #[error("{} not found next to the bench; build it with `cargo build --release -p plant -p controller -p monitor`", path.display())]
     MissingBinary { path: PathBuf },
     #[error("{name} {status}{}", hint.as_deref().map(|h| format!(" ({h})")).unwrap_or_default())]

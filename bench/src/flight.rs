@@ -14,8 +14,8 @@ use crate::domain;
 use crate::error::BenchError;
 use crate::load::Load;
 use crate::matrix::{CONTROLLER_CPU, PLANT_CPU, Settings};
-use crate::proc::{self, Exit, Proc, Waited};
-use crate::stop::Stop;
+use supervisor::Stop;
+use supervisor::{Exit, Proc, Waited};
 
 /// The plant gives up when its peers are not on the bus after this long (its `--ready-timeout`
 /// default); a flight may take that long to start.
@@ -167,7 +167,7 @@ fn fly_processes(
         procs.push(Proc::spawn(name, command)?);
     }
     let waited = supervise(&mut procs, dir, seconds, stop);
-    proc::terminate_all(&mut procs)?;
+    supervisor::terminate_all(&mut procs)?;
     waited?;
     let exit = |i: usize| ProcessCpu::from(procs[i].exit().expect("reaped"));
     Ok(FlightCpu {
@@ -182,7 +182,7 @@ fn supervise(procs: &mut [Proc], dir: &Path, seconds: u64, stop: &Stop) -> Resul
     let mut limit_s = seconds + READY_TIMEOUT_S + FINISH_S;
     let mut deadline = rt::now_ns() + limit_s * 1_000_000_000;
     loop {
-        match proc::wait_any(procs, deadline, Some(stop))? {
+        match supervisor::wait_any(procs, deadline, Some(stop))? {
             Waited::Stopped => return Err(BenchError::Interrupted),
             Waited::Deadline => {
                 let stuck = procs.iter().find(|p| p.exit().is_none());

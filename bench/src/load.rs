@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use crate::error::BenchError;
-use crate::proc::{self, Proc, Waited};
+use supervisor::{Proc, Waited};
 
 /// The load, as the reports describe it.
 pub const DESCRIPTION: &str = "`stress-ng --cpu 2 --cpu-load 50 --timeout <S+5>s`: two CPU \
@@ -41,7 +41,7 @@ impl Load {
     /// was missing for part of what it should have loaded.
     pub fn stop(mut self, log: &Path) -> Result<(), BenchError> {
         let ended_early = self.proc.wait(0, None)? == Waited::Exited;
-        proc::terminate_all(std::slice::from_mut(&mut self.proc))?;
+        supervisor::terminate_all(std::slice::from_mut(&mut self.proc))?;
         match self.proc.exit() {
             Some(exit) if ended_early => Err(BenchError::Failed {
                 name: "stress-ng".into(),

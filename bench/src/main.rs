@@ -13,9 +13,7 @@ mod matrix;
 mod output;
 mod pipeline;
 mod plot;
-mod proc;
 mod report;
-mod stop;
 mod transport;
 mod wire;
 
@@ -28,8 +26,8 @@ use crate::error::BenchError;
 use crate::link::Transport;
 use crate::machine::Machine;
 use crate::pipeline::PipelineConfig;
-use crate::stop::Stop;
 use crate::transport::TransportConfig;
+use supervisor::Stop;
 
 /// Latency benchmarks for quadloop: its transports side by side, its 2 ms pipeline under each
 /// setting, and cyclictest's floor on the same machine.

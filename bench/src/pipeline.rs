@@ -12,7 +12,7 @@ use crate::error::BenchError;
 use crate::flight::{self, Binaries, FlightCpu};
 use crate::load::{self, Load};
 use crate::matrix::{self, Settings};
-use crate::stop::Stop;
+use supervisor::Stop;
 
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct PipelineConfig {

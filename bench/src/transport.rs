@@ -11,8 +11,8 @@ use crate::domain;
 use crate::echo;
 use crate::error::BenchError;
 use crate::link::{self, IceoryxLink, Link, SILENCE_NS, SocketLink, Transport};
-use crate::proc::{Proc, Waited};
-use crate::stop::Stop;
+use supervisor::Stop;
+use supervisor::{Proc, Waited};
 
 /// The initiator runs on this CPU, the echo on the next: each side has a core of its own, as the
 /// pipeline's plant and controller do.

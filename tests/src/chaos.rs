@@ -5,11 +5,12 @@
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 
 use bus::payload::mode;
 use bus::{Bus, CommandSample, Depth, Domain, StateSample};
 use serde::Serialize;
+use supervisor::Signal;
 
 use crate::{binary, processes_on};
 
@@ -136,16 +137,15 @@ const PERIOD_S: f64 = 0.002;
 /// Position error under which tracking counts as recovered, m.
 const RECOVERED_M: f64 = 0.1;
 
-/// A process of the flight and the command line that started it (and restarts it).
+/// A process of the flight and the command line that started it (and restarts it), supervised.
 struct Proc {
     name: &'static str,
     args: Vec<String>,
-    child: Option<Child>,
+    child: Option<supervisor::Proc>,
 }
 
 impl Proc {
     fn start(&mut self, dir: &Path) -> std::io::Result<()> {
-        use std::os::unix::process::CommandExt;
         let log = File::options()
             .create(true)
             .append(true)
@@ -154,28 +154,28 @@ impl Proc {
             "worker" | "tuner" => "tuner",
             n => n,
         };
-        self.child = Some(
-            Command::new(binary(bin))
-                .args(&self.args)
-                .stdin(Stdio::null())
-                .stdout(log.try_clone()?)
-                .stderr(log)
-                .process_group(0)
-                .spawn()?,
-        );
+        let mut command = Command::new(binary(bin));
+        command
+            .args(&self.args)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log);
+        self.child =
+            Some(supervisor::Proc::spawn(self.name, &mut command).map_err(std::io::Error::other)?);
         Ok(())
     }
 
-    fn signal(&self, signal: i32) {
+    fn signal(&self, signal: Signal) {
         if let Some(c) = &self.child {
-            // SAFETY: signalling a child this runner started.
-            unsafe { libc::kill(c.id() as i32, signal) };
+            c.signal(signal);
         }
     }
 
     /// Reaps the process if it has exited; its exit status then.
     fn exited(&mut self) -> Option<std::process::ExitStatus> {
-        let status = self.child.as_mut()?.try_wait().ok()??;
+        let child = self.child.as_mut()?;
+        child.wait(0, None).ok()?;
+        let status = child.exit()?.status();
         self.child = None;
         Some(status)
     }
@@ -184,23 +184,12 @@ impl Proc {
         self.child.is_some()
     }
 
-    /// SIGTERM, a grace period, SIGKILL; always reaps.
+    /// SIGCONT (it may be stopped), then the supervisor's SIGTERM, grace period, SIGKILL.
     fn stop(&mut self) {
-        let Some(mut child) = self.child.take() else {
-            return;
-        };
-        // SAFETY: signalling our child (and its group).
-        unsafe { libc::kill(child.id() as i32, libc::SIGCONT) };
-        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        let deadline = rt::now_ns() + 3_000_000_000;
-        while rt::now_ns() < deadline {
-            if matches!(child.try_wait(), Ok(Some(_))) {
-                return;
-            }
-            rt::sleep_until_ns(rt::now_ns() + 10_000_000);
+        if let Some(mut child) = self.child.take() {
+            child.signal(Signal::CONT);
+            let _ = supervisor::terminate_all(std::slice::from_mut(&mut child));
         }
-        let _ = child.kill();
-        let _ = child.wait();
     }
 }
 
@@ -397,8 +386,8 @@ fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> std::io::Resu
                 .push(bus::cleanup::domain_files(&domain).len());
             misses_at_fault = seen.deadline_misses;
             match config.fault {
-                Fault::Kill => procs[target].signal(libc::SIGKILL),
-                Fault::Stop => procs[target].signal(libc::SIGSTOP),
+                Fault::Kill => procs[target].signal(Signal::KILL),
+                Fault::Stop => procs[target].signal(Signal::STOP),
             }
             plant_down = config.target == Target::Plant;
             restart_at_ns = Some(now + (config.delay_s * 1e9) as u64);
@@ -415,7 +404,7 @@ fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> std::io::Resu
                     procs[target].start(&config.dir).is_ok()
                 }
                 Fault::Stop => {
-                    procs[target].signal(libc::SIGCONT);
+                    procs[target].signal(Signal::CONT);
                     true
                 }
             };
@@ -852,9 +841,9 @@ fn worker_trial(config: &TrialConfig, result: &mut TrialResult) -> std::io::Resu
                 .shm_files_before_fault
                 .push(bus::cleanup::domain_files(&domain).len());
             workers[0].signal(if config.fault == Fault::Kill {
-                libc::SIGKILL
+                Signal::KILL
             } else {
-                libc::SIGSTOP
+                Signal::STOP
             });
             restart_at = Some(rt::now_ns() + (config.delay_s * 1e9) as u64);
             faults_done += 1;
@@ -869,7 +858,7 @@ fn worker_trial(config: &TrialConfig, result: &mut TrialResult) -> std::io::Resu
                     workers[0].start(&config.dir).is_ok()
                 }
                 Fault::Stop => {
-                    workers[0].signal(libc::SIGCONT);
+                    workers[0].signal(Signal::CONT);
                     true
                 }
             };

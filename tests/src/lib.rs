@@ -1,8 +1,9 @@
 //! A harness for tests that start quadloop's processes: a unique iceoryx2 domain per test, the
 //! workspace's release binaries and scripts, and process groups that are always reaped.
 
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::process::{Command, ExitStatus, Output, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
@@ -84,99 +85,84 @@ impl Drop for TestDomain {
     }
 }
 
-/// Processes started by a test. Dropping the group (at the end of the test or while a failed
-/// assertion unwinds) kills and reaps whatever is still running.
+/// Processes started by a test, through the supervisor: each in its own process group, and told
+/// by the kernel to stop should the test process die. Dropping the group (at the end of the test
+/// or while a failed assertion unwinds) stops and reaps whatever is still running: SIGTERM to
+/// each group (a launch then tears its flight down and cleans up), SIGKILL after a grace period.
 #[derive(Default)]
 pub struct Processes {
-    children: Vec<(String, Child)>,
+    children: Vec<supervisor::Proc>,
 }
 
 impl Processes {
-    /// Starts `command` in a process group of its own, so that everything it starts can be
-    /// stopped with it.
+    /// Starts `command` as `name`; returns its pid.
     pub fn spawn(&mut self, name: &str, command: &mut Command) -> u32 {
-        use std::os::unix::process::CommandExt;
-        let child = command
-            .process_group(0)
-            .spawn()
+        let child = supervisor::Proc::spawn(name, command)
             .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
-        let pid = child.id();
-        self.children.push((name.to_string(), child));
+        let pid = child.pid();
+        self.children.push(child);
         pid
     }
 
-    /// Takes a child started elsewhere into the group (start it with `process_group(0)`).
-    pub fn adopt(&mut self, name: &str, child: Child) {
-        self.children.push((name.to_string(), child));
+    fn get(&mut self, name: &str) -> &mut supervisor::Proc {
+        self.children
+            .iter_mut()
+            .find(|p| p.name() == name)
+            .unwrap_or_else(|| panic!("no process {name}"))
+    }
+
+    /// The piped stderr of `name`, to read while it runs.
+    pub fn stderr(&mut self, name: &str) -> std::process::ChildStderr {
+        self.get(name).take_stderr().expect("stderr was piped")
     }
 
     /// Removes `name` from the group, to be waited for by the caller.
-    fn take(&mut self, name: &str) -> Child {
+    fn take(&mut self, name: &str) -> supervisor::Proc {
         let i = self
             .children
             .iter()
-            .position(|(n, _)| n == name)
+            .position(|p| p.name() == name)
             .unwrap_or_else(|| panic!("no process {name}"));
-        self.children.remove(i).1
+        self.children.remove(i)
     }
 
     /// Waits for `name` to exit, killing it if it takes longer than `timeout`.
     pub fn wait(&mut self, name: &str, timeout: Duration) -> ExitStatus {
-        let child = self.take(name);
-        wait_or_kill(child, timeout)
-            .unwrap_or_else(|| panic!("{name} did not exit within {timeout:?}"))
+        let mut child = self.take(name);
+        let deadline = rt::now_ns() + timeout.as_nanos() as u64;
+        match child.wait(deadline, None).expect("waiting") {
+            supervisor::Waited::Exited => child.exit().expect("reaped").status(),
+            _ => panic!("{name} did not exit within {timeout:?}"),
+        }
     }
 
-    /// Waits for `name` and returns its captured output.
+    /// Waits for `name` and returns its captured output (stdout and stderr piped).
     pub fn output(&mut self, name: &str, timeout: Duration) -> Output {
-        let child = self.take(name);
-        let pid = child.id();
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let _ = tx.send(child.wait_with_output());
-        });
-        match rx.recv_timeout(timeout) {
-            Ok(out) => out.expect("output"),
-            Err(_) => {
-                // SAFETY: signalling a child we started and have not reaped.
-                unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-                let _ = rx.recv();
-                panic!("{name} did not exit within {timeout:?}");
-            }
+        let mut child = self.take(name);
+        let read = |pipe: Option<Box<dyn std::io::Read + Send>>| {
+            std::thread::spawn(move || {
+                let mut bytes = Vec::new();
+                if let Some(mut pipe) = pipe {
+                    let _ = pipe.read_to_end(&mut bytes);
+                }
+                bytes
+            })
+        };
+        let stdout = read(child.take_stdout().map(|p| Box::new(p) as _));
+        let stderr = read(child.take_stderr().map(|p| Box::new(p) as _));
+        let deadline = rt::now_ns() + timeout.as_nanos() as u64;
+        let waited = child.wait(deadline, None).expect("waiting");
+        if waited != supervisor::Waited::Exited {
+            // Dropping stops it; the readers end with its pipes.
+            drop(child);
+            panic!("{name} did not exit within {timeout:?}");
+        }
+        Output {
+            status: child.exit().expect("reaped").status(),
+            stdout: stdout.join().expect("stdout reader"),
+            stderr: stderr.join().expect("stderr reader"),
         }
     }
-}
-
-impl Drop for Processes {
-    /// Stops what is still running: SIGTERM to each process group (a launch script then tears
-    /// its flight down and cleans up), SIGKILL to the group after 5 s, and reaps.
-    fn drop(&mut self) {
-        for (_, child) in self.children.drain(..) {
-            let group = child.id() as i32;
-            // SAFETY: signalling process groups this test started.
-            unsafe { libc::kill(-group, libc::SIGTERM) };
-            if wait_or_kill(child, Duration::from_secs(5)).is_none() {
-                // SAFETY: as above.
-                unsafe { libc::kill(-group, libc::SIGKILL) };
-            }
-        }
-    }
-}
-
-/// Waits for `child` on a helper thread; kills it (and returns `None`) after `timeout`.
-fn wait_or_kill(mut child: Child, timeout: Duration) -> Option<ExitStatus> {
-    let pid = child.id();
-    let (tx, rx) = std::sync::mpsc::channel();
-    let waiter = std::thread::spawn(move || {
-        let _ = tx.send(child.wait());
-    });
-    let status = rx.recv_timeout(timeout).ok();
-    if status.is_none() {
-        // SAFETY: signalling a child we started and have not reaped.
-        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    }
-    let _ = waiter.join();
-    status.map(|s| s.expect("wait"))
 }
 
 /// `scripts/launch.sh` with `args`, output captured, using this test's binaries.

@@ -2,7 +2,6 @@
 //! processes all give the same result for a seed; tuned gains reach a flying controller.
 
 use std::io::{BufRead, BufReader};
-use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::time::Duration;
 
@@ -98,12 +97,9 @@ fn a_worker_killed_mid_run_costs_only_time() {
         "--out",
         killed.to_str().unwrap(),
     ]);
-    let mut command = tuner(&with_workers);
-    let mut child = command.process_group(0).spawn().unwrap();
-    let log = BufReader::new(child.stderr.take().unwrap());
-    let pid = child.id();
     let mut group = Processes::default();
-    group.adopt("tuner", child);
+    let pid = group.spawn("tuner", &mut tuner(&with_workers));
+    let log = BufReader::new(group.stderr("tuner"));
     let mut lines = Vec::new();
     let mut victim = None;
     for line in log.lines() {
@@ -203,18 +199,18 @@ fn tuned_gains_reach_a_flying_controller_and_bad_gains_never_do() {
     let domain = Domain::new(&domain_name).unwrap();
     let out = dir.path().join("flight");
     let mut p = Processes::default();
-    let mut flight = launch(&[
-        "--domain",
-        &domain_name,
-        "--duration",
-        "8",
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .spawn()
-    .unwrap();
-    let mut launch_log = BufReader::new(flight.stderr.take().unwrap()).lines();
-    p.adopt("launch", flight);
+    p.spawn(
+        "launch",
+        &mut launch(&[
+            "--domain",
+            &domain_name,
+            "--duration",
+            "8",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+    );
+    let mut launch_log = BufReader::new(p.stderr("launch")).lines();
     // The script refuses a domain with live nodes: join the bus only once it has started flying.
     let started = launch_log
         .by_ref()

@@ -9,7 +9,7 @@
 //! and every answer for a candidate is the same number because the fitness is deterministic.
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -116,7 +116,7 @@ pub fn worker(domain: &Domain, id: u32, stop: &AtomicBool) -> Result<u64, TunerE
 
 struct Worker {
     id: u32,
-    child: Option<Child>,
+    child: Option<supervisor::Proc>,
     alive: bool,
 }
 
@@ -170,11 +170,12 @@ impl Workers {
     ) -> Result<Workers, TunerError> {
         let mut workers = Vec::new();
         for id in 0..count as u32 {
-            let child = Command::new(exe)
+            let mut command = Command::new(exe);
+            command
                 .args(["worker", "--domain", domain.name(), "--id", &id.to_string()])
-                .stdin(Stdio::null())
-                .spawn()
-                .map_err(|e| TunerError::Process(format!("cannot start worker {id}: {e}")))?;
+                .stdin(Stdio::null());
+            let child = supervisor::Proc::spawn(&format!("worker {id}"), &mut command)
+                .map_err(|e| TunerError::Process(e.to_string()))?;
             workers.push(Worker {
                 id,
                 child: Some(child),
@@ -267,7 +268,7 @@ impl Workers {
     fn reap(&mut self) {
         for w in &mut self.workers {
             if let Some(child) = &mut w.child
-                && !matches!(child.try_wait(), Ok(None))
+                && !matches!(child.wait(0, None), Ok(supervisor::Waited::Deadline))
             {
                 w.alive = false;
             }
@@ -395,17 +396,12 @@ impl BatchEvaluator for Workers {
 
 impl Drop for Workers {
     fn drop(&mut self) {
-        for w in &mut self.workers {
-            if let Some(child) = &mut w.child {
-                // SIGTERM lets the worker leave the bus cleanly; it exits within its idle check.
-                // SAFETY: signalling our own child.
-                unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-            }
-        }
-        for w in &mut self.workers {
-            if let Some(child) = &mut w.child {
-                let _ = child.wait();
-            }
-        }
+        // SIGTERM lets each worker leave the bus cleanly; it exits within its idle check.
+        let mut children: Vec<supervisor::Proc> = self
+            .workers
+            .iter_mut()
+            .filter_map(|w| w.child.take())
+            .collect();
+        let _ = supervisor::terminate_all(&mut children);
     }
 }

@@ -6,7 +6,7 @@
 //! for bit.
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use bus::payload::{EpisodeSample, GainsSample};
@@ -30,7 +30,7 @@ pub struct Pipeline<'a> {
     episodes: Outbox<EpisodeSample>,
     states: Inbox<StateSample>,
     commands: Inbox<CommandSample>,
-    children: Vec<(&'static str, Child)>,
+    children: Vec<supervisor::Proc>,
     next_id: u64,
 }
 
@@ -74,19 +74,15 @@ impl<'a> Pipeline<'a> {
             ("controller", &["--controller", "astsmc"][..], "1"),
             ("plant", &["--serve"][..], "0"),
         ] {
-            let child = Command::new(bin_dir.join(name))
+            let mut command = Command::new(bin_dir.join(name));
+            command
                 .args(common)
                 .args(extra)
                 .args(placement(cpu))
-                .stdin(Stdio::null())
-                .spawn()
-                .map_err(|e| {
-                    TunerError::Process(format!(
-                        "cannot start {name} from {}: {e}",
-                        bin_dir.display()
-                    ))
-                })?;
-            pipeline.children.push((name, child));
+                .stdin(Stdio::null());
+            let child = supervisor::Proc::spawn(name, &mut command)
+                .map_err(|e| TunerError::Process(format!("{e} (from {})", bin_dir.display())))?;
+            pipeline.children.push(child);
         }
         pipeline.await_ready()?;
         Ok(pipeline)
@@ -111,10 +107,14 @@ impl<'a> Pipeline<'a> {
     }
 
     fn check_children(&mut self) -> Result<(), TunerError> {
-        for (name, child) in &mut self.children {
-            if let Ok(Some(status)) = child.try_wait() {
+        for child in &mut self.children {
+            if let Ok(supervisor::Waited::Exited) = child.wait(0, None)
+                && let Some(exit) = child.exit()
+            {
                 return Err(TunerError::Process(format!(
-                    "the pipeline's {name} exited ({status})"
+                    "the pipeline's {} {}",
+                    child.name(),
+                    exit.describe()
                 )));
             }
         }
@@ -204,13 +204,8 @@ impl BatchEvaluator for Pipeline<'_> {
 
 impl Drop for Pipeline<'_> {
     fn drop(&mut self) {
-        for (_, child) in &mut self.children {
-            // SAFETY: signalling our own child; SIGTERM lets it leave the bus cleanly.
-            unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        }
-        for (_, child) in &mut self.children {
-            let _ = child.wait();
-        }
+        // SIGTERM lets each leave the bus cleanly.
+        let _ = supervisor::terminate_all(&mut self.children);
     }
 }
 

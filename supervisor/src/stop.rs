@@ -1,8 +1,9 @@
-//! SIGINT and SIGTERM end a benchmark early, but only through its own teardown: every process it
-//! started is stopped and reaped and every iceoryx2 domain cleaned before it exits.
+//! SIGINT and SIGTERM end a supervised run early, but only through its own teardown: every process
+//! it started is stopped and reaped and its iceoryx2 domain cleaned before it exits. A second
+//! signal does not cut the teardown short: the flag is only ever set.
 
 use std::io;
-use std::os::fd::{AsRawFd, RawFd};
+use std::os::fd::{AsFd, BorrowedFd};
 use std::os::unix::net::UnixStream;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -32,7 +33,7 @@ impl Stop {
     }
 
     /// The descriptor that becomes readable when a signal arrives.
-    pub fn fd(&self) -> RawFd {
-        self.wake.as_raw_fd()
+    pub fn fd(&self) -> BorrowedFd<'_> {
+        self.wake.as_fd()
     }
 }

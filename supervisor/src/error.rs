@@ -1,0 +1,37 @@
+/// Why supervising failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SupervisorError {
+    #[error("cannot start {name}: {source}")]
+    Spawn {
+        name: String,
+        source: std::io::Error,
+    },
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Bus(#[from] bus::BusError),
+    #[error("{name} {how} before it was on the bus")]
+    DiedEarly { name: String, how: String },
+    #[error("{name} was not on the bus of domain `{domain}` after {waited_ms} ms")]
+    NotReady {
+        name: String,
+        domain: String,
+        waited_ms: u64,
+    },
+    #[error("stopped by a signal")]
+    Stopped,
+    #[error(
+        "domain `{domain}` is taken by a running launch (pid {holder}); pick another with --domain"
+    )]
+    DomainTaken { domain: String, holder: String },
+}
+
+impl SupervisorError {
+    pub fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SupervisorError {
+        let what = what.into();
+        move |source| SupervisorError::Io { what, source }
+    }
+}
