@@ -6,6 +6,17 @@ use crate::BusError;
 /// The domain used when none is given.
 pub const DEFAULT_DOMAIN: &str = "quadloop";
 
+/// The start of every domain's iceoryx2 prefix.
+pub const PREFIX_START: &str = "ql_";
+
+/// The last character of every domain's iceoryx2 prefix, `ql_<domain>.`. Domain names cannot
+/// contain it, so no domain's prefix is the start of another's: `ql_lab.` does not begin
+/// `ql_lab_2.`, and a file whose name starts with a domain's prefix is that domain's alone.
+/// iceoryx2 0.10 accepts it in a file name on every platform (`FileName` refuses only NUL,
+/// control characters, `/ \ < > " | ? *`, and `:` on Windows), and it is safe in a shell and
+/// in a TOML string, for clients in other languages.
+pub const PREFIX_END: char = '.';
+
 /// The topics of the bus (`docs/bus.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Topic {
@@ -39,7 +50,7 @@ impl Topic {
     }
 }
 
-/// A launch's name: `[a-z0-9_-]`, 1 to 32 characters.
+/// A launch's name: `[a-z0-9_-]`, 1 to 32 characters (never [`PREFIX_END`]).
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Domain(String);
 
@@ -65,9 +76,19 @@ impl Domain {
         &self.0
     }
 
-    /// The prefix of every file iceoryx2 creates for this domain: `ql_<domain>_`.
+    /// The prefix of every file iceoryx2 creates for this domain: `ql_<domain>.` (see
+    /// [`PREFIX_END`]; no other domain's files start with it).
     pub fn prefix(&self) -> String {
-        format!("ql_{}_", self.0)
+        format!("{PREFIX_START}{}{PREFIX_END}", self.0)
+    }
+
+    /// Whether a file named `file_name` (no directory) belongs to this domain: the one test
+    /// every file search of a domain uses, exact because of [`PREFIX_END`].
+    pub fn owns_file(&self, file_name: &str) -> bool {
+        file_name
+            .strip_prefix(PREFIX_START)
+            .and_then(|rest| rest.strip_prefix(self.0.as_str()))
+            .is_some_and(|rest| rest.starts_with(PREFIX_END))
     }
 
     /// `<domain>/<topic>`.
@@ -107,8 +128,40 @@ mod tests {
     #[test]
     fn prefix_and_service_names() {
         let d = Domain::new("lab1").unwrap();
-        assert_eq!(d.prefix(), "ql_lab1_");
+        assert_eq!(d.prefix(), "ql_lab1.");
         assert_eq!(d.service_name(Topic::State), "lab1/state");
-        assert_eq!(d.config().global.prefix.as_bytes(), b"ql_lab1_");
+        assert_eq!(d.config().global.prefix.as_bytes(), b"ql_lab1.");
+    }
+
+    #[test]
+    fn domain_names_cannot_hold_the_prefix_end() {
+        assert!(Domain::new(&format!("lab{PREFIX_END}2")).is_err());
+        assert!(Domain::new(&format!("lab{PREFIX_END}")).is_err());
+    }
+
+    #[test]
+    fn no_domain_prefix_starts_another() {
+        let names = [
+            "lab", "lab_2", "lab-2", "lab2", "la", "l", "lab_", "lab__2", "quadloop", "quad",
+        ];
+        let domains: Vec<Domain> = names.iter().map(|n| Domain::new(n).unwrap()).collect();
+        // The longest domain still makes a valid iceoryx2 prefix.
+        let longest = Domain::new(&"z".repeat(32)).unwrap();
+        assert_eq!(longest.config().global.prefix.as_bytes().len(), 36);
+        for a in &domains {
+            for b in &domains {
+                let b_file = format!("{}12345.node_monitor", b.prefix());
+                assert_eq!(b.prefix().starts_with(&a.prefix()), a == b, "{a} {b}");
+                assert_eq!(a.owns_file(&b_file), a == b, "{a} owns {b_file}");
+            }
+        }
+        let lab = Domain::new("lab").unwrap();
+        assert!(lab.owns_file("ql_lab.node.0_10_0.global_mgmt"));
+        assert!(!lab.owns_file("ql_lab_2.node.0_10_0.global_mgmt"));
+        assert!(
+            !lab.owns_file("ql_lab_0123.service"),
+            "the old scheme's name"
+        );
+        assert!(!lab.owns_file("iox2_lab.service"));
     }
 }

@@ -20,7 +20,7 @@ pub mod payload;
 pub mod wait;
 pub mod watch;
 
-pub use domain::{DEFAULT_DOMAIN, Domain, Topic};
+pub use domain::{DEFAULT_DOMAIN, Domain, PREFIX_END, PREFIX_START, Topic};
 pub use error::BusError;
 pub use open::{Bus, Depth, Inbox, Outbox, Payload};
 pub use payload::{CommandSample, StateSample};
