@@ -19,27 +19,28 @@ pub struct Leftovers {
     pub stale_removed: Vec<PathBuf>,
 }
 
-/// Files whose name starts with the domain's prefix, in `/dev/shm` and under iceoryx2's root
-/// (`/tmp/iceoryx2`), where every resource of the domain lives.
+/// The domain's files: those whose name starts with its prefix ([`Domain::owns_file`]), in
+/// `/dev/shm` and under iceoryx2's root (`/tmp/iceoryx2`), where every resource of the domain
+/// lives. Exact: no other domain's file starts with this prefix (`ql_lab.` is not the start
+/// of `ql_lab_2.`'s files).
 pub fn domain_files(domain: &Domain) -> Vec<PathBuf> {
-    let prefix = domain.prefix();
     let root = PathBuf::from(domain.config().global.root_path().to_string());
     let mut found = Vec::new();
-    collect(Path::new("/dev/shm"), &prefix, false, &mut found);
-    collect(&root, &prefix, true, &mut found);
+    collect(Path::new("/dev/shm"), domain, false, &mut found);
+    collect(&root, domain, true, &mut found);
     found.sort();
     found
 }
 
-fn collect(dir: &Path, prefix: &str, recurse: bool, found: &mut Vec<PathBuf>) {
+fn collect(dir: &Path, domain: &Domain, recurse: bool, found: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for entry in entries.flatten() {
         let path = entry.path();
         if recurse && path.is_dir() {
-            collect(&path, prefix, true, found);
-        } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+            collect(&path, domain, true, found);
+        } else if domain.owns_file(&entry.file_name().to_string_lossy()) {
             found.push(path);
         }
     }

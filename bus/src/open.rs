@@ -467,14 +467,14 @@ fn retry_transient<T, E: Transient>(
 /// processes keep theirs.
 fn restrict_global_segment(domain: &Domain) {
     use std::os::unix::fs::PermissionsExt;
-    let prefix = domain.prefix();
     let Ok(entries) = std::fs::read_dir("/dev/shm") else {
         return;
     };
     for entry in entries.flatten() {
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+        // This domain's segment only, not that of a domain whose name this one begins.
+        if domain.owns_file(&name) && name.ends_with(".global_mgmt") {
             let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
         }
     }

@@ -33,7 +33,9 @@ pub struct Watcher {
 impl Watcher {
     /// Starts a thread that lists the domain's nodes every `every`, counts the live ones of each
     /// name and removes the stale resources of dead ones. Listing costs about 0.4 ms, so this
-    /// stays off the control loop's thread.
+    /// stays off the control loop's thread. Only this domain's nodes are listed, and so cleaned:
+    /// iceoryx2 lists the node files that start with the configuration's prefix, and no other
+    /// domain's start with this one's ([`crate::PREFIX_END`]).
     pub fn start(domain: &Domain, names: &[&str], every: Duration) -> Watcher {
         let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
         let counts: Arc<Vec<Counts>> = Arc::new(names.iter().map(|_| Counts::default()).collect());
