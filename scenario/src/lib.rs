@@ -12,6 +12,7 @@
 
 mod disturbance;
 mod error;
+pub mod ranges;
 mod reference;
 mod scenario;
 mod validate;
@@ -19,6 +20,7 @@ mod vehicle;
 
 pub use disturbance::Disturbance;
 pub use error::ConfigError;
+pub use ranges::Range;
 pub use reference::ReferenceSpec;
 pub use scenario::{BUILTIN_NAMES, InitialState, Scenario, Variation};
 pub use validate::{Check, Validate, parse_validated};

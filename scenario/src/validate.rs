@@ -1,6 +1,7 @@
 //! Field-by-field validation with dotted field paths in the errors.
 
 use crate::ConfigError;
+use crate::ranges::{Number, Range};
 
 /// Something that can check its own values. `path` is the dotted prefix of its fields
 /// (e.g. `vehicle`), so errors read `vehicle.mass_kg must be > 0`.
@@ -90,6 +91,29 @@ impl Check {
                 format!("must be within [{low}, {high}], got {value}"),
             ))
         }
+    }
+
+    /// `value` is finite and within `range` (one of the constants of [`crate::ranges`]).
+    pub fn within(&self, field: &str, value: f64, range: Range) -> Result<(), ConfigError> {
+        self.finite(field, value)?;
+        if range.contains(value) {
+            Ok(())
+        } else {
+            Err(self.invalid(
+                field,
+                format!("must be within {range}, got {}", Number(value)),
+            ))
+        }
+    }
+
+    /// [`Check::within`] for each element, naming the element as `field[i]`.
+    pub fn each_within<const N: usize>(
+        &self,
+        field: &str,
+        values: &[f64; N],
+        range: Range,
+    ) -> Result<(), ConfigError> {
+        self.each(field, values, |c, f, v| c.within(f, v, range))
     }
 
     /// Applies `rule` to each element, naming the element as `field[i]`.
