@@ -2,6 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::ranges::{
+    DISTURBANCE_ANGULAR_RAD_S2, DISTURBANCE_FREQUENCY_RAD_S, DISTURBANCE_LINEAR_M_S2,
+};
 use crate::{Check, ConfigError, Validate};
 
 /// An external disturbance, added to the acceleration equations of the plant.
@@ -89,9 +92,13 @@ impl Validate for Disturbance {
                 angular_rad_s2,
                 frequency_rad_s,
             } => {
-                c.each("linear_m_s2", linear_m_s2, Check::finite)?;
-                c.each("angular_rad_s2", angular_rad_s2, Check::finite)?;
-                c.non_negative("frequency_rad_s", *frequency_rad_s)
+                c.each_within("linear_m_s2", linear_m_s2, DISTURBANCE_LINEAR_M_S2)?;
+                c.each_within("angular_rad_s2", angular_rad_s2, DISTURBANCE_ANGULAR_RAD_S2)?;
+                c.within(
+                    "frequency_rad_s",
+                    *frequency_rad_s,
+                    DISTURBANCE_FREQUENCY_RAD_S,
+                )
             }
         }
     }

@@ -3,6 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::ranges::{
+    ANGULAR_RATE_RAD_S, EXTENT_M, PERIOD_S, POSITION_M, SPEED_M_S, STEP_TIME_S, YAW_RAD,
+};
 use crate::{Check, ConfigError, Validate};
 
 /// A reference trajectory, as data.
@@ -55,17 +58,21 @@ impl Validate for ReferenceSpec {
                 climb_rate_m_s,
                 yaw_rad,
             } => {
-                c.non_negative("radius_m", *radius_m)?;
-                c.finite("angular_rate_rad_s", *angular_rate_rad_s)?;
-                c.finite("climb_rate_m_s", *climb_rate_m_s)?;
-                c.finite("yaw_rad", *yaw_rad)
+                c.within("radius_m", *radius_m, EXTENT_M)?;
+                c.within(
+                    "angular_rate_rad_s",
+                    *angular_rate_rad_s,
+                    ANGULAR_RATE_RAD_S,
+                )?;
+                c.within("climb_rate_m_s", *climb_rate_m_s, SPEED_M_S)?;
+                c.within("yaw_rad", *yaw_rad, YAW_RAD)
             }
             ReferenceSpec::Hover {
                 position_m,
                 yaw_rad,
             } => {
-                c.each("position_m", position_m, Check::finite)?;
-                c.finite("yaw_rad", *yaw_rad)
+                c.each_within("position_m", position_m, POSITION_M)?;
+                c.within("yaw_rad", *yaw_rad, YAW_RAD)
             }
             ReferenceSpec::Step {
                 from_m,
@@ -73,10 +80,10 @@ impl Validate for ReferenceSpec {
                 at_s,
                 yaw_rad,
             } => {
-                c.each("from_m", from_m, Check::finite)?;
-                c.each("to_m", to_m, Check::finite)?;
-                c.non_negative("at_s", *at_s)?;
-                c.finite("yaw_rad", *yaw_rad)
+                c.each_within("from_m", from_m, POSITION_M)?;
+                c.each_within("to_m", to_m, POSITION_M)?;
+                c.within("at_s", *at_s, STEP_TIME_S)?;
+                c.within("yaw_rad", *yaw_rad, YAW_RAD)
             }
             ReferenceSpec::FigureEight {
                 amplitude_m,
@@ -84,10 +91,10 @@ impl Validate for ReferenceSpec {
                 altitude_m,
                 yaw_rad,
             } => {
-                c.each("amplitude_m", amplitude_m, Check::non_negative)?;
-                c.positive("period_s", *period_s)?;
-                c.finite("altitude_m", *altitude_m)?;
-                c.finite("yaw_rad", *yaw_rad)
+                c.each_within("amplitude_m", amplitude_m, EXTENT_M)?;
+                c.within("period_s", *period_s, PERIOD_S)?;
+                c.within("altitude_m", *altitude_m, POSITION_M)?;
+                c.within("yaw_rad", *yaw_rad, YAW_RAD)
             }
         }
     }

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::ranges::{DT_S, DURATION_S, MASS_KG, POSITION_M, SPEED_M_S, SUBSTEPS, YAW_RAD};
 use crate::{
     Check, ConfigError, Disturbance, ReferenceSpec, Validate, VehicleParams, parse_validated,
 };
@@ -89,7 +90,8 @@ impl Scenario {
         parse_validated(text, origin)
     }
 
-    /// The same scenario flown for `duration_s` instead (validated like a file's value).
+    /// The same scenario flown for `duration_s` instead (validated like a file's value: at most
+    /// a day, [`crate::ranges::DURATION_S`]).
     pub fn with_duration(mut self, duration_s: f64) -> Result<Scenario, ConfigError> {
         self.duration_s = duration_s;
         self.validate(&mut Check::new("--duration"))?;
@@ -119,8 +121,8 @@ impl Validate for Scenario {
         if self.name.trim().is_empty() {
             return Err(c.invalid("name", "must not be empty"));
         }
-        c.positive("duration_s", self.duration_s)?;
-        c.in_range("dt_s", self.dt_s, 1e-5, 0.1)?;
+        c.within("duration_s", self.duration_s, DURATION_S)?;
+        c.within("dt_s", self.dt_s, DT_S)?;
         let steps = (self.duration_s / self.dt_s).round();
         if (steps * self.dt_s - self.duration_s).abs() > 1e-9 * self.duration_s.max(1.0) {
             return Err(c.invalid(
@@ -131,10 +133,11 @@ impl Validate for Scenario {
                 ),
             ));
         }
-        if !(1..=1000).contains(&self.substeps) {
+        let (low, high) = SUBSTEPS;
+        if !(low..=high).contains(&self.substeps) {
             return Err(c.invalid(
                 "substeps",
-                format!("must be within [1, 1000], got {}", self.substeps),
+                format!("must be within [{low}, {high}], got {}", self.substeps),
             ));
         }
         c.section("vehicle", &self.vehicle)?;
@@ -147,15 +150,15 @@ impl Validate for Scenario {
 
 impl Validate for Variation {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.positive("mass_kg", self.mass_kg)
+        c.within("mass_kg", self.mass_kg, MASS_KG)
     }
 }
 
 impl Validate for InitialState {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.each("position_m", &self.position_m, Check::finite)?;
-        c.each("velocity_m_s", &self.velocity_m_s, Check::finite)?;
-        c.finite("yaw_rad", self.yaw_rad)
+        c.each_within("position_m", &self.position_m, POSITION_M)?;
+        c.each_within("velocity_m_s", &self.velocity_m_s, SPEED_M_S)?;
+        c.within("yaw_rad", self.yaw_rad, YAW_RAD)
     }
 }
 

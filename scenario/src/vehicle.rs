@@ -2,6 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::ranges::{
+    ARM_M, DRAG_TORQUE_COEFF_N_M_S2, GRAVITY_M_S2, INERTIA_KG_M2, MASS_KG, MOTOR_TIME_CONSTANT_S,
+    ROTATIONAL_DRAG_N_M_S, ROTOR_INERTIA_KG_M2, ROTOR_SPEED_RAD_S, THRUST_COEFF_N_S2,
+    TRANSLATIONAL_DRAG,
+};
 use crate::{Check, ConfigError, Validate};
 
 /// How translational drag depends on the velocity.
@@ -91,25 +96,45 @@ impl Default for VehicleParams {
 
 impl Validate for VehicleParams {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.positive("mass_kg", self.mass_kg)?;
-        c.positive("gravity_m_s2", self.gravity_m_s2)?;
-        c.each("inertia_kg_m2", &self.inertia_kg_m2, Check::positive)?;
-        c.positive("arm_m", self.arm_m)?;
-        c.positive("thrust_coeff_n_s2", self.thrust_coeff_n_s2)?;
-        c.positive("drag_torque_coeff_n_m_s2", self.drag_torque_coeff_n_m_s2)?;
-        c.non_negative("rotor_inertia_kg_m2", self.rotor_inertia_kg_m2)?;
-        c.each(
+        c.within("mass_kg", self.mass_kg, MASS_KG)?;
+        c.within("gravity_m_s2", self.gravity_m_s2, GRAVITY_M_S2)?;
+        c.each_within("inertia_kg_m2", &self.inertia_kg_m2, INERTIA_KG_M2)?;
+        c.within("arm_m", self.arm_m, ARM_M)?;
+        c.within(
+            "thrust_coeff_n_s2",
+            self.thrust_coeff_n_s2,
+            THRUST_COEFF_N_S2,
+        )?;
+        c.within(
+            "drag_torque_coeff_n_m_s2",
+            self.drag_torque_coeff_n_m_s2,
+            DRAG_TORQUE_COEFF_N_M_S2,
+        )?;
+        c.within(
+            "rotor_inertia_kg_m2",
+            self.rotor_inertia_kg_m2,
+            ROTOR_INERTIA_KG_M2,
+        )?;
+        c.each_within(
             "drag.coefficients",
             &self.drag.coefficients,
-            Check::non_negative,
+            TRANSLATIONAL_DRAG,
         )?;
-        c.each(
+        c.each_within(
             "rotational_drag_n_m_s",
             &self.rotational_drag_n_m_s,
-            Check::non_negative,
+            ROTATIONAL_DRAG_N_M_S,
         )?;
-        c.non_negative("rotor_speed_min_rad_s", self.rotor_speed_min_rad_s)?;
-        c.positive("rotor_speed_max_rad_s", self.rotor_speed_max_rad_s)?;
+        c.within(
+            "rotor_speed_min_rad_s",
+            self.rotor_speed_min_rad_s,
+            ROTOR_SPEED_RAD_S,
+        )?;
+        c.within(
+            "rotor_speed_max_rad_s",
+            self.rotor_speed_max_rad_s,
+            ROTOR_SPEED_RAD_S,
+        )?;
         if self.rotor_speed_max_rad_s <= self.rotor_speed_min_rad_s {
             return Err(c.invalid(
                 "rotor_speed_max_rad_s",
@@ -119,6 +144,10 @@ impl Validate for VehicleParams {
                 ),
             ));
         }
-        c.non_negative("motor_time_constant_s", self.motor_time_constant_s)
+        c.within(
+            "motor_time_constant_s",
+            self.motor_time_constant_s,
+            MOTOR_TIME_CONSTANT_S,
+        )
     }
 }
