@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use scenario::{Check, ConfigError, Validate, parse_validated};
+use scenario::{Check, ConfigError, Range, Validate, parse_validated};
 use serde::{Deserialize, Serialize};
 
 use crate::{AdaptationLaw, ControllerKind};
@@ -11,6 +11,20 @@ use crate::{AdaptationLaw, ControllerKind};
 pub const GAIN_MAX: f64 = 1e4;
 /// Smallest `c` accepted: the surfaces divide by it.
 pub const C_MIN: f64 = 1e-3;
+
+// The accepted range of every gains field, in one place (`docs/model.md`, "Accepted ranges").
+// Gains are design numbers without a physical extreme of their own; past 1e4 they are typos.
+
+/// Every gain of every controller: `λ`, `α(0)`, `β(0)`, PID `kp ki kd`, BSMC `c1 k1 k2`.
+pub const GAIN: Range = Range::closed(0.0, GAIN_MAX, "");
+/// The ASTSMC surfaces' `c`: the surfaces divide by it.
+pub const SURFACE_C: Range = Range::closed(C_MIN, GAIN_MAX, "");
+/// Each parameter of the ASTSMC's adaptation law (`ω`, `α_m`, `η`, `γ`, `μ`).
+pub const ADAPTATION: Range = Range::closed(0.0, GAIN_MAX, "");
+/// The PID's anti-windup clamp on the integral of the position error.
+pub const INTEGRAL_LIMIT_M_S: Range = Range::closed(0.0, GAIN_MAX, "m s");
+/// The largest tilt the position loop may ask for: from nearly level to nearly sideways.
+pub const MAX_TILT_DEG: Range = Range::closed(1.0, 89.0, "°");
 
 const ASTSMC_TOML: &str = include_str!("../../gains/astsmc.toml");
 const ASTSMC_PAPER_TOML: &str = include_str!("../../gains/astsmc-paper.toml");
@@ -297,10 +311,6 @@ impl Gains {
 /// Length of [`Gains::to_values`] (the ASTSMC needs 30).
 pub const VALUES: usize = 32;
 
-fn gain(c: &Check, field: &str, v: f64) -> Result<(), ConfigError> {
-    c.in_range(field, v, 0.0, GAIN_MAX)
-}
-
 impl Validate for Gains {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
         match self {
@@ -313,26 +323,26 @@ impl Validate for Gains {
 
 impl Validate for Limits {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.in_range("max_tilt_deg", self.max_tilt_deg, 1.0, 89.0)
+        c.within("max_tilt_deg", self.max_tilt_deg, MAX_TILT_DEG)
     }
 }
 
 impl Validate for SurfaceGains {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.each("lambda", &self.lambda, gain)?;
-        c.each("c", &self.c, |c, f, v| c.in_range(f, v, C_MIN, GAIN_MAX))?;
-        c.each("alpha", &self.alpha, gain)?;
-        c.each("beta", &self.beta, gain)
+        c.each_within("lambda", &self.lambda, GAIN)?;
+        c.each_within("c", &self.c, SURFACE_C)?;
+        c.each_within("alpha", &self.alpha, GAIN)?;
+        c.each_within("beta", &self.beta, GAIN)
     }
 }
 
 impl Validate for AdaptationLaw {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.in_range("omega", self.omega, 0.0, GAIN_MAX)?;
-        c.in_range("alpha_min", self.alpha_min, 0.0, GAIN_MAX)?;
-        c.in_range("eta", self.eta, 0.0, GAIN_MAX)?;
-        c.in_range("gamma", self.gamma, 0.0, GAIN_MAX)?;
-        c.in_range("mu", self.mu, 0.0, GAIN_MAX)
+        c.within("omega", self.omega, ADAPTATION)?;
+        c.within("alpha_min", self.alpha_min, ADAPTATION)?;
+        c.within("eta", self.eta, ADAPTATION)?;
+        c.within("gamma", self.gamma, ADAPTATION)?;
+        c.within("mu", self.mu, ADAPTATION)
     }
 }
 
@@ -347,17 +357,21 @@ impl Validate for AstsmcGains {
 
 impl Validate for PidPosition {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.each("kp", &self.kp, gain)?;
-        c.each("ki", &self.ki, gain)?;
-        c.each("kd", &self.kd, gain)?;
-        c.each("integral_limit_m_s", &self.integral_limit_m_s, gain)
+        c.each_within("kp", &self.kp, GAIN)?;
+        c.each_within("ki", &self.ki, GAIN)?;
+        c.each_within("kd", &self.kd, GAIN)?;
+        c.each_within(
+            "integral_limit_m_s",
+            &self.integral_limit_m_s,
+            INTEGRAL_LIMIT_M_S,
+        )
     }
 }
 
 impl Validate for PdAttitude {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.each("kp", &self.kp, gain)?;
-        c.each("kd", &self.kd, gain)
+        c.each_within("kp", &self.kp, GAIN)?;
+        c.each_within("kd", &self.kd, GAIN)
     }
 }
 
@@ -371,9 +385,9 @@ impl Validate for PidGains {
 
 impl Validate for BacksteppingAxes {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.each("c1", &self.c1, gain)?;
-        c.each("k1", &self.k1, gain)?;
-        c.each("k2", &self.k2, gain)
+        c.each_within("c1", &self.c1, GAIN)?;
+        c.each_within("k1", &self.k1, GAIN)?;
+        c.each_within("k2", &self.k2, GAIN)
     }
 }
 
@@ -480,6 +494,185 @@ mod tests {
             "{err}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn every_shipped_gains_file_loads() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../gains");
+        let mut loaded = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let origin = path.display().to_string();
+            let g = Gains::from_toml(&text, &origin).unwrap_or_else(|e| panic!("{e}"));
+            Gains::load(g.kind(), Some(&origin)).unwrap();
+            loaded += 1;
+        }
+        assert_eq!(loaded, 4);
+    }
+
+    fn astsmc() -> AstsmcGains {
+        match Gains::load(ControllerKind::Astsmc, None).unwrap() {
+            Gains::Astsmc(g) => g,
+            _ => unreachable!(),
+        }
+    }
+
+    fn pid() -> PidGains {
+        match Gains::load(ControllerKind::Pid, None).unwrap() {
+            Gains::Pid(g) => g,
+            _ => unreachable!(),
+        }
+    }
+
+    fn bsmc() -> BsmcGains {
+        match Gains::load(ControllerKind::Bsmc, None).unwrap() {
+            Gains::Bsmc(g) => g,
+            _ => unreachable!(),
+        }
+    }
+
+    /// A field, its range, and the default gains with that field set to a value.
+    type Edit = (&'static str, Range, Box<dyn Fn(f64) -> Gains>);
+
+    fn edits() -> Vec<Edit> {
+        vec![
+            (
+                "astsmc.position.lambda[0]",
+                GAIN,
+                Box::new(|v| {
+                    Gains::Astsmc(AstsmcGains {
+                        position: SurfaceGains {
+                            lambda: [v, 1.0, 1.0],
+                            ..astsmc().position
+                        },
+                        ..astsmc()
+                    })
+                }),
+            ),
+            (
+                "astsmc.attitude.c[2]",
+                SURFACE_C,
+                Box::new(|v| {
+                    Gains::Astsmc(AstsmcGains {
+                        attitude: SurfaceGains {
+                            c: [1.0, 1.0, v],
+                            ..astsmc().attitude
+                        },
+                        ..astsmc()
+                    })
+                }),
+            ),
+            (
+                "astsmc.attitude.beta[1]",
+                GAIN,
+                Box::new(|v| {
+                    Gains::Astsmc(AstsmcGains {
+                        attitude: SurfaceGains {
+                            beta: [1.0, v, 1.0],
+                            ..astsmc().attitude
+                        },
+                        ..astsmc()
+                    })
+                }),
+            ),
+            (
+                "astsmc.adaptation.mu",
+                ADAPTATION,
+                Box::new(|v| {
+                    Gains::Astsmc(AstsmcGains {
+                        adaptation: AdaptationLaw {
+                            mu: v,
+                            ..astsmc().adaptation
+                        },
+                        ..astsmc()
+                    })
+                }),
+            ),
+            (
+                "astsmc.limits.max_tilt_deg",
+                MAX_TILT_DEG,
+                Box::new(|v| {
+                    Gains::Astsmc(AstsmcGains {
+                        limits: Limits { max_tilt_deg: v },
+                        ..astsmc()
+                    })
+                }),
+            ),
+            (
+                "pid.position.integral_limit_m_s[1]",
+                INTEGRAL_LIMIT_M_S,
+                Box::new(|v| {
+                    Gains::Pid(PidGains {
+                        position: PidPosition {
+                            integral_limit_m_s: [1.0, v, 1.0],
+                            ..pid().position
+                        },
+                        ..pid()
+                    })
+                }),
+            ),
+            (
+                "pid.attitude.kd[0]",
+                GAIN,
+                Box::new(|v| {
+                    Gains::Pid(PidGains {
+                        attitude: PdAttitude {
+                            kd: [v, 1.0, 1.0],
+                            ..pid().attitude
+                        },
+                        ..pid()
+                    })
+                }),
+            ),
+            (
+                "bsmc.position.k1[2]",
+                GAIN,
+                Box::new(|v| {
+                    Gains::Bsmc(BsmcGains {
+                        position: BacksteppingAxes {
+                            k1: [1.0, 1.0, v],
+                            ..bsmc().position
+                        },
+                        ..bsmc()
+                    })
+                }),
+            ),
+        ]
+    }
+
+    #[test]
+    fn gains_at_the_edges_of_their_ranges_are_accepted() {
+        for (field, range, gains) in edits() {
+            for v in [range.min, range.max] {
+                gains(v)
+                    .check("edge")
+                    .unwrap_or_else(|e| panic!("{field} = {v} within {range}: {e}"));
+            }
+        }
+    }
+
+    #[test]
+    fn absurd_gains_are_rejected_with_their_field() {
+        for (field, range, gains) in edits() {
+            for v in [
+                range.min.next_down(),
+                range.max.next_up(),
+                1e300,
+                -1e300,
+                f64::INFINITY,
+                f64::NAN,
+            ] {
+                let err = gains(v)
+                    .check("absurd")
+                    .expect_err(&format!("{field} = {v} outside {range}"));
+                assert_eq!(err.field(), Some(field), "{v}: {err}");
+            }
+        }
+        // `c` is divided by: a vanishing one is refused too.
+        let err = edits()[1].2(1e-300).check("tiny").unwrap_err();
+        assert_eq!(err.field(), Some("astsmc.attitude.c[2]"), "{err}");
+        assert!(err.to_string().contains("[0.001, 10000]"), "{err}");
     }
 
     #[test]
