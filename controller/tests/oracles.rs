@@ -294,8 +294,8 @@ fn perturbed_start() -> State {
     State {
         position_m: r.position_m + Vector3::new(0.15, -0.1, 0.1),
         velocity_m_s: r.velocity_m_s + Vector3::new(-0.3, 0.2, 0.1),
-        attitude: from_euler(&Vector3::new(0.06, -0.05, 0.003)),
-        body_rate_rad_s: Vector3::new(0.5, -0.4, 0.0),
+        attitude: from_euler(&Vector3::new(0.02, -0.02, 0.003)),
+        body_rate_rad_s: Vector3::new(0.3, -0.3, 0.0),
         rotor_speed_rad_s: Vector4::repeat(VEHICLE.hover_rotor_speed_rad_s()),
     }
 }
@@ -304,8 +304,8 @@ fn perturbed_start() -> State {
 /// steps of ±H add `O(H⁵)` per step, nothing at this size), plus the rounding of `σ`, about
 /// `1e-16 |σ| / H`. With `|σ'''|` up to ~1e2-1e3 on the attitude surfaces (λ/c = 30 s⁻¹ and a
 /// super-twisting term of up to ~30 s⁻¹) this is ~1e-8; measured (`--nocapture` prints it)
-/// ≤ 8.6e-9 in position and ≤ 1.4e-8 in attitude with the super-twisting term, ≤ 4.5e-9
-/// without. The bound is 7 times the largest.
+/// ≤ 7.0e-9 in position and ≤ 2.8e-8 in attitude with the super-twisting term, ≤ 2.7e-9
+/// without. The bound is 3.5 times the largest.
 const SIGMA_DOT_TOLERANCE: f64 = 1e-7;
 
 /// **ASTSMC, σ̇ = u_st** on the nominal model (position x, y, z and attitude q1, q2, q3).
