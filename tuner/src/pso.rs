@@ -106,15 +106,34 @@ fn rank(f: f64) -> f64 {
     if f.is_nan() { f64::INFINITY } else { f }
 }
 
+/// Runs the swarm from random positions only; see [`optimise_from`].
+pub fn optimise<E: BatchEvaluator>(
+    config: &PsoConfig,
+    bounds: &Bounds,
+    evaluator: &mut E,
+    on_iteration: impl FnMut(&IterationStats),
+) -> Result<PsoResult, E::Error> {
+    optimise_from(config, bounds, None, evaluator, on_iteration)
+}
+
 /// Runs the swarm; `on_iteration` sees each iteration's figures as they come.
+///
+/// **Start**: with `start`, particle 0 begins there (clamped into the box) instead of at its
+/// random position, so the result is never worse than the start: its fitness is particle 0's
+/// first personal best and the global best never rises. The random position of particle 0 is
+/// still drawn and discarded, so every other particle, every velocity and every later random
+/// number are those of the run without a start, and a seed still gives the same result bit for
+/// bit. (Before this, every particle started at random and a tiny swarm could end worse than
+/// the gains it was meant to improve; `tune::run` now starts from the base gains.)
 ///
 /// Update of particle `i`, dimension `d`, with `r1, r2` uniform in `[0, 1)`:
 /// `v = w v + c1 r1 (p_best - x) + c2 r2 (g_best - x)`, clamped to `±velocity_fraction * range`;
 /// `x += v`. **Boundary rule**: a coordinate that leaves the box is put back on the wall it
 /// crossed and its velocity in that dimension is set to zero (absorbing walls).
-pub fn optimise<E: BatchEvaluator>(
+pub fn optimise_from<E: BatchEvaluator>(
     config: &PsoConfig,
     bounds: &Bounds,
+    start: Option<&[f64]>,
     evaluator: &mut E,
     mut on_iteration: impl FnMut(&IterationStats),
 ) -> Result<PsoResult, E::Error> {
@@ -130,6 +149,12 @@ pub fn optimise<E: BatchEvaluator>(
                 .collect()
         })
         .collect();
+    if let Some(start) = start {
+        assert_eq!(start.len(), dims, "the start has the bounds' dimensions");
+        x[0] = (0..dims)
+            .map(|d| start[d].clamp(bounds.low[d], bounds.high[d]))
+            .collect();
+    }
     let mut v: Vec<Vec<f64>> = (0..n)
         .map(|_| {
             (0..dims)
@@ -332,6 +357,93 @@ mod tests {
             "from {start} to {}",
             r.best_fitness
         );
+    }
+
+    /// With a start, the result is never worse than the start, over many seeds and tiny swarms
+    /// (2-6 particles, 1-5 iterations) on Rastrigin from a good point; without it, such swarms
+    /// often end worse. The other particles start where they did without a start, and a seed
+    /// still gives the same result bit for bit.
+    #[test]
+    fn a_swarm_started_at_a_point_never_ends_worse_than_it() {
+        let bounds = Bounds::uniform(12, -5.12, 5.12);
+        let start = vec![0.05; 12];
+        let f_start = rastrigin(&start);
+        let (mut runs, mut worse_without) = (0, 0);
+        for seed in 0..40 {
+            for particles in 2..=6 {
+                for iterations in 1..=5 {
+                    let config = PsoConfig {
+                        particles,
+                        iterations,
+                        ..PsoConfig::paper(seed)
+                    };
+                    let mut first: Vec<Vec<Vec<f64>>> = Vec::new();
+                    let mut record = |x: &[f64]| rastrigin(x);
+                    let mut capture = Capture(&mut first, &mut record);
+                    let with = optimise_from(&config, &bounds, Some(&start), &mut capture, |_| {})
+                        .unwrap();
+                    assert!(
+                        with.best_fitness <= f_start,
+                        "seed {seed}, {particles} x {iterations}: {} > {f_start}",
+                        with.best_fitness
+                    );
+                    let again = optimise_from(
+                        &config,
+                        &bounds,
+                        Some(&start),
+                        &mut Sequential(rastrigin),
+                        |_| {},
+                    )
+                    .unwrap();
+                    assert_eq!(with, again, "deterministic");
+
+                    let mut plain: Vec<Vec<Vec<f64>>> = Vec::new();
+                    let mut capture = Capture(&mut plain, &mut record);
+                    let without = optimise(&config, &bounds, &mut capture, |_| {}).unwrap();
+                    assert_eq!(first[0][0], start, "particle 0 starts at the start");
+                    assert_eq!(
+                        first[0][1..],
+                        plain[0][1..],
+                        "the others as without a start"
+                    );
+                    worse_without += usize::from(without.best_fitness > f_start);
+                    runs += 1;
+                }
+            }
+        }
+        eprintln!("without a start, {worse_without} of {runs} tiny swarms end worse than it");
+        assert!(worse_without > runs / 2, "the test must be able to fail");
+    }
+
+    /// Records every batch it evaluates.
+    struct Capture<'a, F>(&'a mut Vec<Vec<Vec<f64>>>, &'a mut F);
+
+    impl<F: FnMut(&[f64]) -> f64> BatchEvaluator for Capture<'_, F> {
+        type Error = std::convert::Infallible;
+        fn evaluate(&mut self, positions: &[Vec<f64>]) -> Result<Vec<f64>, Self::Error> {
+            self.0.push(positions.to_vec());
+            Ok(positions.iter().map(|p| (self.1)(p)).collect())
+        }
+    }
+
+    #[test]
+    fn a_start_outside_the_box_is_clamped_into_it() {
+        let config = PsoConfig {
+            particles: 3,
+            iterations: 1,
+            ..PsoConfig::paper(1)
+        };
+        let mut seen = Vec::new();
+        let mut f = |x: &[f64]| sphere(x);
+        optimise_from(
+            &config,
+            &Bounds::uniform(2, 0.0, 1.0),
+            Some(&[-3.0, 0.5]),
+            &mut Capture(&mut seen, &mut f),
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(seen[0][0], vec![0.0, 0.5]);
     }
 
     #[test]

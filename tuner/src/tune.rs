@@ -35,6 +35,10 @@ impl Tuning {
 
 /// Runs the swarm on `evaluator` with a progress bar on stderr (iteration, gbest, evaluations
 /// per second, ETA); hidden when stderr is not a terminal.
+///
+/// One particle starts at the problem's base gains ([`start`]), the others at random as before
+/// ([`pso::optimise_from`]), so the tuned gains are never worse than the base gains on the
+/// tuning objective.
 pub fn run<E: BatchEvaluator>(
     config: &PsoConfig,
     problem: &Problem,
@@ -54,18 +58,25 @@ pub fn run<E: BatchEvaluator>(
     bar.set_prefix(label.to_string());
     // Without a terminal the bar is hidden; a plain line per iteration goes to the log instead.
     let plain = bar.is_hidden();
+    let first = start(problem);
     let start = Instant::now();
-    let result = pso::optimise(config, &bounds, evaluator, |s: &IterationStats| {
-        let rate = s.evaluations as f64 / start.elapsed().as_secs_f64().max(1e-9);
-        if plain {
-            eprintln!(
-                "pso: {label}: iteration {}/{}, gbest {:.6}, {rate:.0} eval/s",
-                s.iteration, config.iterations, s.gbest
-            );
-        }
-        bar.set_message(format!("gbest {:.5}  {rate:.0} eval/s", s.gbest));
-        bar.inc(1);
-    })?;
+    let result = pso::optimise_from(
+        config,
+        &bounds,
+        Some(&first),
+        evaluator,
+        |s: &IterationStats| {
+            let rate = s.evaluations as f64 / start.elapsed().as_secs_f64().max(1e-9);
+            if plain {
+                eprintln!(
+                    "pso: {label}: iteration {}/{}, gbest {:.6}, {rate:.0} eval/s",
+                    s.iteration, config.iterations, s.gbest
+                );
+            }
+            bar.set_message(format!("gbest {:.5}  {rate:.0} eval/s", s.gbest));
+            bar.inc(1);
+        },
+    )?;
     bar.finish_and_clear();
     Ok(Tuning {
         config: *config,
@@ -76,6 +87,11 @@ pub fn run<E: BatchEvaluator>(
         result,
         wall_time_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Where the swarm's first particle starts: the base gains in the target's layout.
+pub fn start(problem: &Problem) -> Vec<f64> {
+    problem.objective.target.vector(&problem.base)
 }
 
 /// Writes `gains.toml` (the base gains with the tuned ones, loadable with `--gains`),
@@ -224,4 +240,57 @@ pub fn sweep_table(target: Target, runs: &[Tuning]) -> String {
         );
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluators::InProcess;
+    use crate::fitness::{Objective, TUNED, Target};
+    use controller::Gains;
+    use scenario::Scenario;
+
+    /// On the real gain-tuning fitness (a 2 s nominal flight, to keep the test short), tiny
+    /// swarms never end worse than the base gains they start from.
+    #[test]
+    fn tuning_never_ends_worse_than_the_base_gains() {
+        let Gains::Astsmc(base) = Gains::load(TUNED, None).unwrap() else {
+            unreachable!()
+        };
+        let scenario = Scenario::builtin("nominal")
+            .unwrap()
+            .with_duration(2.0)
+            .unwrap();
+        for target in [Target::Attitude, Target::Position] {
+            let problem = Problem {
+                scenario: scenario.clone(),
+                base,
+                objective: Objective {
+                    target,
+                    effort_weight: 0.0,
+                },
+            };
+            let f_base = problem.fitness(&start(&problem));
+            for seed in 0..4 {
+                let config = PsoConfig {
+                    particles: 2,
+                    iterations: 2,
+                    ..PsoConfig::paper(seed)
+                };
+                let t = run(
+                    &config,
+                    &problem,
+                    "test",
+                    &mut InProcess { problem: &problem },
+                    "test",
+                )
+                .unwrap();
+                assert!(
+                    t.result.best_fitness <= f_base,
+                    "{target:?}, seed {seed}: {} > {f_base}",
+                    t.result.best_fitness
+                );
+            }
+        }
+    }
 }
