@@ -1,10 +1,11 @@
 //! Between the model's types and their wire form: the plant's state and mode. The model knows
 //! nothing of the bus; this is the one place where its values meet their layout.
 
+use controller::{ControllerKind, Gains};
 use nalgebra::{Quaternion, Vector3, Vector4};
 use plant::{Mode, State};
 
-use crate::payload::{StateBody, mode};
+use crate::payload::{GainsSample, StateBody, mode};
 
 impl From<&State> for StateBody {
     fn from(s: &State) -> StateBody {
@@ -51,6 +52,40 @@ pub fn mode_from_wire(wire: u32) -> Option<Mode> {
     }
 }
 
+/// The wire number of a controller kind (`GainsSample::controller`).
+pub fn kind_to_wire(kind: ControllerKind) -> u32 {
+    match kind {
+        ControllerKind::Astsmc => 0,
+        ControllerKind::Pid => 1,
+        ControllerKind::Bsmc => 2,
+    }
+}
+
+/// The controller kind a wire number stands for; `None` for a number no sender uses.
+pub fn kind_from_wire(wire: u32) -> Option<ControllerKind> {
+    ControllerKind::ALL
+        .into_iter()
+        .find(|&k| kind_to_wire(k) == wire)
+}
+
+impl GainsSample {
+    /// `gains` as a sample with `id` (nonzero: a controller applies each id once).
+    pub fn new(id: u64, gains: &Gains) -> GainsSample {
+        GainsSample {
+            id,
+            controller: kind_to_wire(gains.kind()),
+            reserved: 0,
+            values: gains.to_values(),
+        }
+    }
+
+    /// The gains the sample carries, if its controller number is known; not validated (call
+    /// [`Gains::check`]).
+    pub fn gains(&self) -> Option<Gains> {
+        kind_from_wire(self.controller).map(|k| Gains::from_values(k, &self.values))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -61,5 +96,16 @@ mod tests {
             assert_eq!(mode_from_wire(mode_to_wire(m)), Some(m));
         }
         assert_eq!(mode_from_wire(7), None);
+    }
+
+    #[test]
+    fn every_controllers_gains_round_trip_through_a_sample() {
+        for kind in ControllerKind::ALL {
+            let gains = Gains::load(kind, None).unwrap();
+            let sample = GainsSample::new(9, &gains);
+            assert_eq!(sample.gains(), Some(gains));
+            assert_eq!(kind_from_wire(kind_to_wire(kind)), Some(kind));
+        }
+        assert_eq!(kind_from_wire(3), None);
     }
 }

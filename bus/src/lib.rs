@@ -23,7 +23,7 @@ pub mod payload;
 pub mod wait;
 pub mod watch;
 
-pub use convert::{mode_from_wire, mode_to_wire};
+pub use convert::{kind_from_wire, kind_to_wire, mode_from_wire, mode_to_wire};
 pub use domain::{DEFAULT_DOMAIN, Domain, PREFIX_END, PREFIX_START, Topic};
 pub use error::BusError;
 pub use open::{Bus, Depth, Inbox, Outbox, Payload};

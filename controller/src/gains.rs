@@ -32,7 +32,7 @@ const PID_TOML: &str = include_str!("../../gains/pid.toml");
 const BSMC_TOML: &str = include_str!("../../gains/bsmc.toml");
 
 /// Limits shared by all controllers' position loops.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
     /// The largest tilt of the thrust from vertical the position loop may ask for.
@@ -47,7 +47,7 @@ impl Limits {
 }
 
 /// One sliding surface `σ = λ e + c ė` per axis, with its super-twisting gains.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SurfaceGains {
     pub lambda: [f64; 3],
@@ -59,7 +59,7 @@ pub struct SurfaceGains {
 }
 
 /// The ASTSMC's gains: position (world x, y, z) and attitude (q1, q2, q3) surfaces.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AstsmcGains {
     pub position: SurfaceGains,
@@ -69,7 +69,7 @@ pub struct AstsmcGains {
 }
 
 /// Position PID gains (world axes), in accelerations per metre, per metre-second, per m/s.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PidPosition {
     pub kp: [f64; 3],
@@ -80,14 +80,14 @@ pub struct PidPosition {
 }
 
 /// Attitude PD gains (body axes), as angular accelerations per rad and per rad/s.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PdAttitude {
     pub kp: [f64; 3],
     pub kd: [f64; 3],
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PidGains {
     pub position: PidPosition,
@@ -97,7 +97,7 @@ pub struct PidGains {
 
 /// Backstepping gains for three channels: `c1` shapes the virtual rate, `k1` is the switching
 /// gain, `k2` the proportional reaching gain.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BacksteppingAxes {
     pub c1: [f64; 3],
@@ -105,7 +105,7 @@ pub struct BacksteppingAxes {
     pub k2: [f64; 3],
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BsmcGains {
     /// World x, y, z.
@@ -189,122 +189,76 @@ impl Gains {
         self.validate(&mut Check::new(origin))
     }
 
-    /// The gains as a flat list of numbers (the layout of [`Gains::from_values`]), for fixed-size
-    /// bus samples: no parsing and no allocation on the receiving side.
-    pub fn to_values(&self) -> [f64; VALUES] {
-        let mut v = [0.0; VALUES];
-        let mut i = 0;
-        let mut put = |xs: &[f64]| {
-            v[i..i + xs.len()].copy_from_slice(xs);
-            i += xs.len();
-        };
+    /// Visits every number of the gains, in one fixed order: the one definition of the flat
+    /// layout of [`Gains::to_values`] and [`Gains::from_values`].
+    fn for_each_value(&mut self, mut f: impl FnMut(&mut f64)) {
+        let mut all = |xs: &mut [f64]| xs.iter_mut().for_each(&mut f);
         match self {
             Gains::Astsmc(g) => {
-                for s in [&g.position, &g.attitude] {
-                    put(&s.lambda);
-                    put(&s.c);
-                    put(&s.alpha);
-                    put(&s.beta);
+                for s in [&mut g.position, &mut g.attitude] {
+                    all(&mut s.lambda);
+                    all(&mut s.c);
+                    all(&mut s.alpha);
+                    all(&mut s.beta);
                 }
-                let a = &g.adaptation;
-                put(&[
-                    a.omega,
-                    a.alpha_min,
-                    a.eta,
-                    a.gamma,
-                    a.mu,
-                    g.limits.max_tilt_deg,
-                ]);
+                let a = &mut g.adaptation;
+                for x in [
+                    &mut a.omega,
+                    &mut a.alpha_min,
+                    &mut a.eta,
+                    &mut a.gamma,
+                    &mut a.mu,
+                ] {
+                    all(std::slice::from_mut(x));
+                }
+                all(std::slice::from_mut(&mut g.limits.max_tilt_deg));
             }
             Gains::Pid(g) => {
-                let p = &g.position;
-                put(&p.kp);
-                put(&p.ki);
-                put(&p.kd);
-                put(&p.integral_limit_m_s);
-                put(&g.attitude.kp);
-                put(&g.attitude.kd);
-                put(&[g.limits.max_tilt_deg]);
+                let p = &mut g.position;
+                all(&mut p.kp);
+                all(&mut p.ki);
+                all(&mut p.kd);
+                all(&mut p.integral_limit_m_s);
+                all(&mut g.attitude.kp);
+                all(&mut g.attitude.kd);
+                all(std::slice::from_mut(&mut g.limits.max_tilt_deg));
             }
             Gains::Bsmc(g) => {
-                for a in [&g.position, &g.attitude] {
-                    put(&a.c1);
-                    put(&a.k1);
-                    put(&a.k2);
+                for a in [&mut g.position, &mut g.attitude] {
+                    all(&mut a.c1);
+                    all(&mut a.k1);
+                    all(&mut a.k2);
                 }
-                put(&[g.limits.max_tilt_deg]);
+                all(std::slice::from_mut(&mut g.limits.max_tilt_deg));
             }
         }
+    }
+
+    /// The gains as a flat list of numbers, for fixed-size bus samples: no parsing and no
+    /// allocation on the receiving side. Unused places are 0.
+    pub fn to_values(&self) -> [f64; VALUES] {
+        let mut v = [0.0; VALUES];
+        let mut slots = v.iter_mut();
+        let mut gains = *self;
+        gains
+            .for_each_value(|x| *slots.next().expect("VALUES holds every controller's gains") = *x);
         v
     }
 
     /// The inverse of [`Gains::to_values`]. The result is not validated; call [`Gains::check`].
     pub fn from_values(kind: ControllerKind, v: &[f64; VALUES]) -> Gains {
-        let mut i = 0;
-        let mut take3 = || {
-            let out = [v[i], v[i + 1], v[i + 2]];
-            i += 3;
-            out
+        let mut gains = match kind {
+            ControllerKind::Astsmc => Gains::Astsmc(AstsmcGains::default()),
+            ControllerKind::Pid => Gains::Pid(PidGains::default()),
+            ControllerKind::Bsmc => Gains::Bsmc(BsmcGains::default()),
         };
-        match kind {
-            ControllerKind::Astsmc => {
-                let mut surface = || SurfaceGains {
-                    lambda: take3(),
-                    c: take3(),
-                    alpha: take3(),
-                    beta: take3(),
-                };
-                let (position, attitude) = (surface(), surface());
-                Gains::Astsmc(AstsmcGains {
-                    position,
-                    attitude,
-                    adaptation: AdaptationLaw {
-                        omega: v[24],
-                        alpha_min: v[25],
-                        eta: v[26],
-                        gamma: v[27],
-                        mu: v[28],
-                    },
-                    limits: Limits {
-                        max_tilt_deg: v[29],
-                    },
-                })
-            }
-            ControllerKind::Pid => {
-                let position = PidPosition {
-                    kp: take3(),
-                    ki: take3(),
-                    kd: take3(),
-                    integral_limit_m_s: take3(),
-                };
-                let attitude = PdAttitude {
-                    kp: take3(),
-                    kd: take3(),
-                };
-                Gains::Pid(PidGains {
-                    position,
-                    attitude,
-                    limits: Limits {
-                        max_tilt_deg: v[18],
-                    },
-                })
-            }
-            ControllerKind::Bsmc => {
-                let mut axes = || BacksteppingAxes {
-                    c1: take3(),
-                    k1: take3(),
-                    k2: take3(),
-                };
-                let (position, attitude) = (axes(), axes());
-                Gains::Bsmc(BsmcGains {
-                    position,
-                    attitude,
-                    limits: Limits {
-                        max_tilt_deg: v[18],
-                    },
-                })
-            }
-        }
+        let mut values = v.iter();
+        gains.for_each_value(|x| {
+            *x = *values
+                .next()
+                .expect("VALUES holds every controller's gains")
+        });
+        gains
     }
 }
 

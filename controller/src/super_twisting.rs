@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// ```
 ///
 /// `α` grows while `|σ|` is outside the band `μ` and shrinks inside it; `α_m` keeps it positive.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AdaptationLaw {
     /// `ω`, the adaptation rate (Table IV's `ω_λ`).

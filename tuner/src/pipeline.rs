@@ -125,12 +125,8 @@ impl<'a> Pipeline<'a> {
     pub fn fitness(&mut self, x: &[f64]) -> Result<f64, TunerError> {
         self.next_id += 1;
         let id = self.next_id;
-        self.gains.send(&GainsSample {
-            id,
-            controller: 0,
-            reserved: 0,
-            values: self.problem.gains(x).to_values(),
-        })?;
+        self.gains
+            .send(&GainsSample::new(id, &self.problem.gains(x)))?;
         self.episodes.send(&EpisodeSample { id, gains_id: id })?;
 
         let mut tracker = Tracker::for_horizon(self.problem.scenario.duration_s);
@@ -229,17 +225,7 @@ pub fn publish_gains(domain: &Domain, gains: &controller::Gains) -> Result<u64, 
         std::thread::sleep(Duration::from_millis(2));
     }
     let id = rt::now_ns();
-    let controller = match gains.kind() {
-        controller::ControllerKind::Astsmc => 0,
-        controller::ControllerKind::Pid => 1,
-        controller::ControllerKind::Bsmc => 2,
-    };
-    outbox.send(&GainsSample {
-        id,
-        controller,
-        reserved: 0,
-        values: gains.to_values(),
-    })?;
+    outbox.send(&GainsSample::new(id, gains))?;
     let deadline = rt::now_ns() + 2_000_000_000;
     loop {
         if commands

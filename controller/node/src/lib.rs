@@ -100,20 +100,11 @@ impl LiveGains {
         if sample.id == 0 || sample.id == self.id || sample.id == self.rejected {
             return sample.id == self.id;
         }
-        let kind = match sample.controller {
-            0 => Some(ControllerKind::Astsmc),
-            1 => Some(ControllerKind::Pid),
-            2 => Some(ControllerKind::Bsmc),
-            _ => None,
-        };
-        let verdict = match kind {
-            Some(k) if k == self.kind => {
-                let gains = Gains::from_values(k, &sample.values);
-                gains
-                    .check("gains topic")
-                    .map(|()| gains)
-                    .map_err(|e| e.to_string())
-            }
+        let verdict = match sample.gains() {
+            Some(gains) if gains.kind() == self.kind => gains
+                .check("gains topic")
+                .map(|()| gains)
+                .map_err(|e| e.to_string()),
             _ => Err(format!(
                 "they are for controller {} but this is `{}`",
                 sample.controller, self.kind
