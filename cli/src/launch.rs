@@ -1,0 +1,296 @@
+//! One flight: check the input, take the domain, start monitor and controller, wait until
+//! iceoryx2 lists them, start the plant, supervise until the plant's END_OF_RUN has reached the
+//! others, tear down, clean the domain, and say how it went.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use bus::Domain;
+use supervisor::{DomainLock, Proc, Stop, SupervisorError, Waited};
+
+/// How long monitor and controller have to be on the bus.
+const READY_TIMEOUT_NS: u64 = 10_000_000_000;
+/// How long controller and monitor have to finish after the plant's end of run.
+const FINISH_TIMEOUT_NS: u64 = 10_000_000_000;
+
+/// A flight as the user asked for it; every process checks its own part.
+#[derive(Debug, Clone)]
+pub struct LaunchConfig {
+    pub domain: Domain,
+    /// Where `plant`, `controller` and `monitor` are.
+    pub bin_dir: PathBuf,
+    /// The run's directory; created if missing, must be writable.
+    pub out_dir: PathBuf,
+    /// A `latest` link to `out_dir` to make in this directory, when the run directory is the
+    /// default one.
+    pub latest_link_in: Option<PathBuf>,
+    pub plant_args: Vec<String>,
+    pub controller_args: Vec<String>,
+    pub monitor_args: Vec<String>,
+}
+
+/// How a flight ended, as an exit code and a line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// Every process finished cleanly; the monitor judged the flight clean.
+    Clean,
+    /// A process failed or judged the flight corrupted: its exit code is the launch's.
+    Failed { code: u8, reason: String },
+    /// Stopped by SIGINT or SIGTERM before the end.
+    Interrupted,
+}
+
+impl Verdict {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Verdict::Clean => 0,
+            Verdict::Failed { code, .. } => *code,
+            Verdict::Interrupted => 130,
+        }
+    }
+}
+
+/// Why a flight could not start; all of these are bad input or a taken domain (exit code 2),
+/// except I/O and supervision failures (1).
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("{name} refused its arguments (exit code {code})")]
+    Rejected { name: &'static str, code: i32 },
+    #[error("--out {}: {source}", path.display())]
+    Unwritable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("domain `{domain}` has live iceoryx2 nodes ({nodes}); pick another with --domain")]
+    DomainInUse { domain: String, nodes: String },
+    #[error("{} is missing: build it with `cargo build --release --workspace`", path.display())]
+    MissingBinary { path: PathBuf },
+    #[error(transparent)]
+    Supervisor(#[from] SupervisorError),
+}
+
+impl LaunchError {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            LaunchError::Supervisor(SupervisorError::DomainTaken { .. }) => 2,
+            LaunchError::Supervisor(_) => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// Flies `config`; `stop` is the launcher's SIGINT/SIGTERM (a second one does not cut the
+/// teardown short). Returns the verdict once every process is reaped and the domain is clean.
+pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError> {
+    let bin = |name: &str| {
+        let path = config.bin_dir.join(name);
+        if path.exists() {
+            Ok(path)
+        } else {
+            Err(LaunchError::MissingBinary { path })
+        }
+    };
+    let (plant, controller, monitor) = (bin("plant")?, bin("controller")?, bin("monitor")?);
+    // Bad input stops here, before anything flies: each process checks its own arguments.
+    check(&plant, "plant", &config.plant_args)?;
+    check(&controller, "controller", &config.controller_args)?;
+    prepare_out_dir(&config.out_dir)?;
+    let _lock = DomainLock::acquire(&config.domain)?;
+    let alive = bus::cleanup::alive_node_names(&config.domain).map_err(SupervisorError::from)?;
+    if !alive.is_empty() {
+        return Err(LaunchError::DomainInUse {
+            domain: config.domain.name().to_string(),
+            nodes: alive.join(", "),
+        });
+    }
+    let _ = bus::cleanup::remove_leftovers(&config.domain);
+    if let Some(dir) = &config.latest_link_in {
+        link_latest(dir, &config.out_dir);
+    }
+    eprintln!(
+        "launch: domain '{}', output in {}",
+        config.domain.name(),
+        config.out_dir.display()
+    );
+
+    let out = &config.out_dir;
+    let mut procs = Vec::with_capacity(3);
+    let verdict = fly(config, stop, &mut procs, [&monitor, &controller, &plant]);
+    // Teardown: SIGTERM to what still runs, a grace period, SIGKILL; all reaped.
+    supervisor::terminate_all(&mut procs)?;
+    if let Ok(left) = bus::cleanup::remove_leftovers(&config.domain)
+        && !left.remaining_files.is_empty()
+    {
+        eprintln!(
+            "launch: warning: {} files of domain '{}' were left behind",
+            left.remaining_files.len(),
+            config.domain.name()
+        );
+    }
+    let verdict = verdict?;
+    if let Verdict::Failed { reason, .. } = &verdict {
+        eprintln!("launch: {reason}");
+        for name in ["plant", "controller"] {
+            tail(&out.join(format!("{name}.log")), 5);
+        }
+    }
+    Ok(verdict)
+}
+
+/// Starts the three processes and supervises them until the flight is over.
+fn fly(
+    config: &LaunchConfig,
+    stop: &Stop,
+    procs: &mut Vec<Proc>,
+    [monitor, controller, plant]: [&Path; 3],
+) -> Result<Verdict, LaunchError> {
+    let out = &config.out_dir;
+    let log = |name: &str| {
+        File::create(out.join(name)).map_err(|source| LaunchError::Unwritable {
+            path: out.join(name),
+            source,
+        })
+    };
+    let command = |path: &Path, args: &[String]| {
+        let mut c = Command::new(path);
+        c.args(["--domain", config.domain.name()])
+            .args(args)
+            .stdin(Stdio::null());
+        c
+    };
+    let mut m = command(monitor, &config.monitor_args);
+    m.arg("--out").arg(out).stdout(log("monitor.out")?);
+    procs.push(Proc::spawn("monitor", &mut m)?);
+    let mut c = command(controller, &config.controller_args);
+    c.stderr(log("controller.log")?);
+    procs.push(Proc::spawn("controller", &mut c)?);
+    match supervisor::await_nodes(&config.domain, procs, READY_TIMEOUT_NS, Some(stop)) {
+        Ok(()) => {}
+        Err(SupervisorError::Stopped) => return Ok(Verdict::Interrupted),
+        Err(e @ SupervisorError::DiedEarly { .. }) | Err(e @ SupervisorError::NotReady { .. }) => {
+            return Ok(Verdict::Failed {
+                code: 1,
+                reason: e.to_string(),
+            });
+        }
+        Err(e) => return Err(e.into()),
+    }
+    let mut p = command(plant, &config.plant_args);
+    p.stderr(log("plant.log")?);
+    procs.push(Proc::spawn("plant", &mut p)?);
+
+    // Until the plant ends (or something fails, or a signal comes).
+    let plant_at = procs.len() - 1;
+    while procs[plant_at].exit().is_none() {
+        match supervisor::wait_any(procs, u64::MAX, Some(stop))? {
+            Waited::Stopped => return Ok(Verdict::Interrupted),
+            Waited::Deadline => {}
+            Waited::Exited => {
+                if let Some(failed) = first_failure(procs) {
+                    return Ok(failed);
+                }
+            }
+        }
+    }
+    // Controller and monitor end on the plant's END_OF_RUN.
+    let finish_by = rt::now_ns() + FINISH_TIMEOUT_NS;
+    while procs.iter().any(|p| p.exit().is_none()) {
+        match supervisor::wait_any(procs, finish_by, Some(stop))? {
+            Waited::Stopped => return Ok(Verdict::Interrupted),
+            Waited::Deadline => {
+                let late: Vec<&str> = procs
+                    .iter()
+                    .filter(|p| p.exit().is_none())
+                    .map(Proc::name)
+                    .collect();
+                return Ok(Verdict::Failed {
+                    code: 1,
+                    reason: format!(
+                        "{} did not finish within 10 s of the end of the run",
+                        late.join(" and ")
+                    ),
+                });
+            }
+            Waited::Exited => {
+                if let Some(failed) = first_failure(procs) {
+                    return Ok(failed);
+                }
+            }
+        }
+    }
+    Ok(Verdict::Clean)
+}
+
+/// The verdict of the first process that exited unsuccessfully: the monitor's exit code is its
+/// judgement of the flight and becomes the launch's; any other failure is 1.
+fn first_failure(procs: &[Proc]) -> Option<Verdict> {
+    procs.iter().find_map(|p| {
+        let exit = p.exit()?;
+        if exit.success() {
+            return None;
+        }
+        let code = match (p.name(), exit.code()) {
+            ("monitor", Some(c)) => u8::try_from(c).unwrap_or(1),
+            _ => 1,
+        };
+        Some(Verdict::Failed {
+            code,
+            reason: format!("{} {}", p.name(), exit.describe()),
+        })
+    })
+}
+
+/// Runs `path --check` with `args`: the process validates its own arguments and exits.
+fn check(path: &Path, name: &'static str, args: &[String]) -> Result<(), LaunchError> {
+    let status = Command::new(path)
+        .args(args)
+        .arg("--check")
+        .stdin(Stdio::null())
+        .status()
+        .map_err(|e| SupervisorError::Spawn {
+            name: name.to_string(),
+            source: e,
+        })?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(LaunchError::Rejected {
+            name,
+            code: status.code().unwrap_or(-1),
+        })
+    }
+}
+
+/// Creates `dir` and proves it writable before anything flies.
+fn prepare_out_dir(dir: &Path) -> Result<(), LaunchError> {
+    let unwritable = |source| LaunchError::Unwritable {
+        path: dir.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(unwritable)?;
+    let probe = dir.join(".write-test");
+    File::create(&probe).map_err(unwritable)?;
+    std::fs::remove_file(&probe).map_err(unwritable)
+}
+
+fn link_latest(dir: &Path, target: &Path) {
+    let link = dir.join("latest");
+    let _ = std::fs::remove_file(&link);
+    if let Some(name) = target.file_name() {
+        let _ = std::os::unix::fs::symlink(name, &link);
+    }
+}
+
+/// Prints the last `lines` lines of a process's log, to say why it failed.
+fn tail(path: &Path, lines: usize) {
+    if let Ok(text) = std::fs::read_to_string(path) {
+        let all: Vec<&str> = text.lines().collect();
+        for line in &all[all.len().saturating_sub(lines)..] {
+            eprintln!(
+                "  {}: {line}",
+                path.file_stem().unwrap_or_default().display()
+            );
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! `quadloop`: the launcher of the real-time pipeline (`scripts/launch.sh` calls it).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use bus::{DEFAULT_DOMAIN, Domain};
+use clap::{Args, Parser, Subcommand};
+use quadloop::{LaunchConfig, Verdict, launch};
+use supervisor::Stop;
+
+#[derive(Parser)]
+#[command(name = "quadloop", version, about = "quadloop's real-time pipeline")]
+struct Cli {
+    #[command(subcommand)]
+    command: Commands,
+}
+
+#[derive(Subcommand)]
+enum Commands {
+    /// Flies a scenario (the paper's 10 s helix by default) through plant, controller and
+    /// monitor processes and prints the monitor's summary. Exit code: 0 for a clean flight, 2
+    /// for bad input (the field is named) or a domain in use, 130 when interrupted, the
+    /// monitor's code when it judged the flight corrupted (docs/reliability.md), 1 when a
+    /// process failed (it is named).
+    Launch(LaunchArgs),
+}
+
+#[derive(Args)]
+struct LaunchArgs {
+    /// astsmc, pid or bsmc.
+    #[arg(long, default_value = "astsmc")]
+    controller: String,
+    /// nominal, mass, disturbance, or a scenario TOML file.
+    #[arg(long, default_value = "nominal")]
+    scenario: String,
+    /// Controller gains: a TOML file, or `paper` (default: the shipped gains).
+    #[arg(long)]
+    gains: Option<String>,
+    /// Fly this many seconds instead of the scenario's duration.
+    #[arg(long)]
+    duration: Option<String>,
+    /// No wall clock: as fast as the bus allows.
+    #[arg(long)]
+    lockstep: bool,
+    /// The iceoryx2 domain; launches on different domains never see each other, and one
+    /// domain takes one launch at a time.
+    #[arg(long, default_value = DEFAULT_DOMAIN)]
+    domain: String,
+    /// Output directory [default: <runs>/<timestamp>/, with <runs>/latest pointing there].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Where default output directories go.
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// How plant and controller wait for samples: predictive, event or spin.
+    #[arg(long, default_value = "predictive")]
+    wait: String,
+    /// Do not pin the plant to CPU 0 and the controller to CPU 1.
+    #[arg(long)]
+    no_pin: bool,
+    /// Run plant and controller under SCHED_FIFO at this priority (0: SCHED_OTHER).
+    #[arg(long)]
+    rt_priority: Option<String>,
+    /// Do not hold /dev/cpu_dma_latency at 0 during the flight.
+    #[arg(long)]
+    allow_idle_states: bool,
+    /// How long the plant waits for each command, µs.
+    #[arg(long, default_value = "1000")]
+    command_budget_us: String,
+    /// Where plant, controller and monitor are [default: beside this binary, or
+    /// $QUADLOOP_BIN_DIR].
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let Commands::Launch(args) = Cli::parse().command;
+    let stop = match Stop::install() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("launch: cannot handle signals: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let config = match configure(args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("launch: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match launch(&config, &stop) {
+        Ok(Verdict::Clean) => {
+            match std::fs::read_to_string(config.out_dir.join("summary.txt")) {
+                Ok(summary) => print!("{summary}"),
+                Err(e) => eprintln!("launch: no summary.txt: {e}"),
+            }
+            ExitCode::SUCCESS
+        }
+        Ok(v) => {
+            if v == Verdict::Interrupted {
+                eprintln!("launch: interrupted");
+            }
+            ExitCode::from(v.exit_code())
+        }
+        Err(e) => {
+            eprintln!("launch: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
+    let domain = Domain::new(&a.domain).map_err(|e| format!("--domain: {e}"))?;
+    let bin_dir = match a
+        .bin_dir
+        .or_else(|| std::env::var_os("QUADLOOP_BIN_DIR").map(PathBuf::from))
+    {
+        Some(d) => d,
+        None => std::env::current_exe()
+            .ok()
+            .and_then(|p| p.parent().map(PathBuf::from))
+            .ok_or("cannot find the directory of this binary; give --bin-dir")?,
+    };
+    let (out_dir, latest_link_in) = match a.out {
+        Some(out) => (out, None),
+        None => {
+            let stamp = chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string();
+            (a.runs.join(stamp), Some(a.runs.clone()))
+        }
+    };
+    let mut plant = vec![
+        "--scenario".to_string(),
+        a.scenario.clone(),
+        "--await-monitor".into(),
+        "--command-budget-us".into(),
+        a.command_budget_us,
+    ];
+    let mut controller = vec![
+        "--controller".to_string(),
+        a.controller,
+        "--scenario".into(),
+        a.scenario,
+    ];
+    for args in [&mut plant, &mut controller] {
+        args.extend(["--wait".to_string(), a.wait.clone()]);
+        if let Some(p) = &a.rt_priority {
+            args.extend(["--rt-priority".to_string(), p.clone()]);
+        }
+        if !a.allow_idle_states {
+            args.push("--no-idle-states".into());
+        }
+    }
+    if let Some(d) = a.duration {
+        plant.extend(["--duration".to_string(), d]);
+    }
+    if a.lockstep {
+        plant.push("--lockstep".into());
+    }
+    if let Some(g) = a.gains {
+        controller.extend(["--gains".to_string(), g]);
+    }
+    let two_cpus = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    if !a.no_pin && two_cpus {
+        plant.extend(["--cpu".to_string(), "0".into()]);
+        controller.extend(["--cpu".to_string(), "1".into()]);
+    }
+    Ok(LaunchConfig {
+        domain,
+        bin_dir,
+        out_dir,
+        latest_link_in,
+        plant_args: plant,
+        controller_args: controller,
+        monitor_args: Vec::new(),
+    })
+}
