@@ -1,7 +1,7 @@
 //! What the monitor leaves in its output directory.
 
 use std::fmt::Write as _;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use plots::{Axis, Figure, LineStyle, Panel, Series};
@@ -137,21 +137,19 @@ fn write_plots(dir: &Path, h: &Histograms) -> Result<(), MonitorError> {
     plots::render(&figure, &dir.join("latency-percentiles"))?;
 
     let csv = dir.join("samples.csv");
-    let columns = read_columns(
-        &csv,
-        &[
-            "t_s",
-            "period_ns",
-            "wake_latency_ns",
-            "x_m",
-            "y_m",
-            "z_m",
-            "x_ref_m",
-            "y_ref_m",
-            "z_ref_m",
-        ],
-    )
-    .map_err(io_error(&csv))?;
+    let samples = crate::read_samples(&csv).map_err(|e| io_error(&csv)(e.into()))?;
+    let column = |f: fn(&crate::SampleRecord) -> f64| samples.iter().map(f).collect::<Vec<_>>();
+    let columns = [
+        column(|r| r.t_s),
+        column(|r| r.period_ns as f64),
+        column(|r| r.wake_latency_ns as f64),
+        column(|r| r.x_m),
+        column(|r| r.y_m),
+        column(|r| r.z_m),
+        column(|r| r.x_ref_m),
+        column(|r| r.y_ref_m),
+        column(|r| r.z_ref_m),
+    ];
     let t = &columns[0];
     let pick = |c: usize, scale: f64, offset: f64| -> Vec<(f64, f64)> {
         t.iter()
@@ -214,34 +212,4 @@ fn write_plots(dir: &Path, h: &Histograms) -> Result<(), MonitorError> {
         &dir.join("tracking"),
     )?;
     Ok(())
-}
-
-/// The named columns of a CSV file with a header line, as numbers (empty fields are NaN).
-pub fn read_columns(path: &Path, names: &[&str]) -> std::io::Result<Vec<Vec<f64>>> {
-    let mut lines = BufReader::new(std::fs::File::open(path)?).lines();
-    let header = lines.next().transpose()?.unwrap_or_default();
-    let fields: Vec<&str> = header.split(',').collect();
-    let index: Vec<usize> = names
-        .iter()
-        .map(|n| {
-            fields.iter().position(|f| f == n).ok_or_else(|| {
-                std::io::Error::new(
-                    std::io::ErrorKind::InvalidData,
-                    format!("no column `{n}` in {}", path.display()),
-                )
-            })
-        })
-        .collect::<Result<_, _>>()?;
-    let mut columns = vec![Vec::new(); names.len()];
-    for line in lines {
-        let line = line?;
-        let values: Vec<&str> = line.split(',').collect();
-        if values.len() != fields.len() {
-            continue; // a line cut short by a kill
-        }
-        for (c, &i) in index.iter().enumerate() {
-            columns[c].push(values[i].parse().unwrap_or(f64::NAN));
-        }
-    }
-    Ok(columns)
 }

@@ -693,26 +693,11 @@ fn judge(config: &TrialConfig, seen: &Observed, outage_misses: &[u64], result: &
 
 /// Every line but the last complete, parsable and as wide as the header; the number of rows.
 fn csv_valid(path: &Path) -> Result<String, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    let mut lines = text.lines();
-    let width = lines.next().ok_or("empty")?.split(',').count();
-    let rows: Vec<&str> = lines.collect();
-    let complete = if text.ends_with('\n') {
-        rows.len()
-    } else {
-        rows.len().saturating_sub(1)
-    };
-    for (i, row) in rows[..complete].iter().enumerate() {
-        let fields: Vec<&str> = row.split(',').collect();
-        if fields.len() != width
-            || fields
-                .iter()
-                .any(|f| !f.is_empty() && f.parse::<f64>().is_err())
-        {
-            return Err(format!("line {} is malformed", i + 2));
-        }
+    if std::fs::metadata(path).map_err(|e| e.to_string())?.len() == 0 {
+        return Err("empty".into());
     }
-    Ok(format!("{complete} complete rows"))
+    let rows = monitor::read_samples(path).map_err(|e| e.to_string())?;
+    Ok(format!("{} complete rows", rows.len()))
 }
 
 /// The monitor's `summary.json`, then those of the monitors that re-attached.

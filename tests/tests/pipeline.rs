@@ -122,58 +122,36 @@ fn offline(kind: ControllerKind, scenario: &str) -> (Trace, runner::EpisodeResul
     (trace, result)
 }
 
-/// Compares the monitor's samples.csv with the offline trace bit for bit: f64s are printed in
-/// their shortest round-trip form, so equal text is equal bits.
+/// Compares the monitor's samples.csv with the offline trace bit for bit, in every column the
+/// two files share (state, reference, error, command, setpoint, super-twisting terms): f64s are
+/// printed in their shortest round-trip form, so equal text is equal bits.
 fn assert_bitwise_equal(out: &Path, trace: &Trace, result: &runner::EpisodeResult) {
-    let columns = [
-        "x_m",
-        "y_m",
-        "z_m",
-        "vx_m_s",
-        "q0",
-        "q1",
-        "q2",
-        "q3",
-        "p_rad_s",
-        "rotor1_rad_s",
-        "u1_n",
-        "u2_n_m",
-        "u3_n_m",
-        "u4_n_m",
-        "e_q1",
-        "e_yaw_rad",
-    ];
-    let got = monitor::report::read_columns(&out.join("samples.csv"), &columns).unwrap();
-    assert_eq!(got[0].len(), trace.rows.len(), "one row per period");
-    for (k, row) in trace.rows.iter().enumerate() {
-        let s = &row.state;
-        let expected = [
-            s.position_m.x,
-            s.position_m.y,
-            s.position_m.z,
-            s.velocity_m_s.x,
-            s.attitude.w,
-            s.attitude.i,
-            s.attitude.j,
-            s.attitude.k,
-            s.body_rate_rad_s.x,
-            s.rotor_speed_rad_s.x,
-            row.command[0],
-            row.command[1],
-            row.command[2],
-            row.command[3],
-            row.error.attitude.x,
-            row.error.yaw_rad,
-        ];
-        for (c, value) in expected.iter().enumerate() {
-            assert_eq!(
-                got[c][k].to_bits(),
-                value.to_bits(),
-                "period {k}, column {}",
-                columns[c]
-            );
+    let got = monitor::read_samples(&out.join("samples.csv")).unwrap();
+    assert_eq!(got.len(), trace.rows.len(), "one row per period");
+    let mut compared = 0;
+    for (k, (sample, row)) in got.iter().zip(&trace.rows).enumerate() {
+        let serde_json::Value::Object(live) = serde_json::to_value(sample).unwrap() else {
+            unreachable!("a record is an object")
+        };
+        let serde_json::Value::Object(offline) =
+            serde_json::to_value(runner::trace::TraceRecord::from(row)).unwrap()
+        else {
+            unreachable!("a record is an object")
+        };
+        for (column, expected) in &offline {
+            let Some(value) = live.get(column) else {
+                continue;
+            };
+            let bits = |v: &serde_json::Value| v.as_f64().map(f64::to_bits);
+            assert_eq!(bits(value), bits(expected), "period {k}, column {column}");
+            compared += 1;
         }
     }
+    assert!(
+        compared >= 40 * got.len(),
+        "{compared} values compared over {} rows",
+        got.len()
+    );
     let s = summary(out);
     let itae = &s["itae"];
     for i in 0..3 {
