@@ -6,7 +6,7 @@ use std::path::Path;
 
 use plots::{Axis, Figure, LineStyle, Panel, Series};
 
-use crate::{Histograms, LatencyHistogram, MonitorError, Percentiles, Summary, io_error};
+use crate::{Histograms, LatencyHistogram, MonitorError, Summary, io_error};
 
 /// Writes `summary.json`, `summary.txt`, the `.hgrm` files and the plots.
 pub fn write_all(
@@ -48,27 +48,19 @@ pub fn summary_table(s: &Summary) -> String {
         "quadloop flight on `{}` ({}, ended by {}): {} ticks, {:.3} s simulated in {:.3} s",
         s.domain, s.mode, s.ended_by, s.ticks, s.sim_time_s, s.wall_time_s
     );
-    let _ = writeln!(
-        out,
-        "{:<24} {:>10} {:>10} {:>10} {:>10} {:>10}   [µs]",
-        "", "p50", "p90", "p99", "p99.9", "max"
-    );
-    let row = |out: &mut String, name: &str, p: &Percentiles| {
-        let _ = writeln!(
-            out,
-            "{name:<24} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10.1}",
-            us(p.p50),
-            us(p.p90),
-            us(p.p99),
-            us(p.p999),
-            us(p.max)
-        );
-    };
-    row(&mut out, "round trip (latency)", &s.latency_ns);
-    row(&mut out, "period jitter", &s.period_jitter_ns);
-    row(&mut out, "plant wake latency", &s.wake_latency_ns);
-    row(&mut out, "controller response", &s.controller_response_ns);
-    row(&mut out, "controller compute", &s.controller_compute_ns);
+    let mut table = plots::Table::numeric("[µs]", &["p50", "p90", "p99", "p99.9", "max"]);
+    for (name, p) in [
+        ("round trip (latency)", &s.latency_ns),
+        ("period jitter", &s.period_jitter_ns),
+        ("plant wake latency", &s.wake_latency_ns),
+        ("controller response", &s.controller_response_ns),
+        ("controller compute", &s.controller_compute_ns),
+    ] {
+        let mut cells = vec![name.to_string()];
+        cells.extend([p.p50, p.p90, p.p99, p.p999, p.max].map(|v| format!("{:.1}", us(v))));
+        table.row(cells);
+    }
+    out.push_str(&table.text());
     let _ = writeln!(
         out,
         "deadline misses {} ({:.3} %), missed ticks {}, samples published {} received {} lost {}",

@@ -1,7 +1,12 @@
-//! Charts for reports: a [`Figure`] is a grid of [`Panel`]s, each a set of line [`Series`] on
-//! linear or logarithmic axes, written as PNG (to look at) and SVG (to put in documents).
+//! Charts and tables for reports: a [`Figure`] is a grid of [`Panel`]s, each a set of line
+//! [`Series`] on linear or logarithmic axes, written as PNG (to look at) and SVG (to put in
+//! documents); a [`Table`] is written as markdown or aligned text.
 //!
 //! Text is rendered with the system's fonts through fontconfig (Debian's `fonts-dejavu-core`).
+
+mod table;
+
+pub use table::{Align, Table};
 
 use std::path::{Path, PathBuf};
 

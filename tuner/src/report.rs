@@ -150,17 +150,17 @@ pub fn episode_table(result: &EpisodeResult) -> String {
         i.position_total(),
         i.attitude_total()
     );
-    let _ = writeln!(
-        out,
-        "input            peak       mean       rms        total variation"
-    );
+    let mut inputs = plots::Table::numeric("input", &["peak", "mean", "rms", "total variation"]);
     for (c, (name, unit)) in result.control.channels().iter().zip(INPUTS) {
-        let _ = writeln!(
-            out,
-            "{:<16} {:>10.4} {:>10.4} {:>10.4} {:>10.3}   [{unit}]",
-            name, c.peak, c.mean, c.rms, c.total_variation
-        );
+        inputs.row([
+            format!("{name} [{unit}]"),
+            format!("{:.4}", c.peak),
+            format!("{:.4}", c.mean),
+            format!("{:.4}", c.rms),
+            format!("{:.3}", c.total_variation),
+        ]);
     }
+    out.push_str(&inputs.text());
     let _ = writeln!(
         out,
         "position error   final {:.4} m, max {:.4} m",
@@ -179,12 +179,17 @@ pub fn comparison_markdown(
         ControllerKind::Bsmc,
         ControllerKind::Pid,
     ];
-    let mut md = String::new();
-    let _ = writeln!(
-        md,
-        "| scenario | figure | ASTSMC (ours) | ASTSMC (paper) | BSMC (ours) | BSMC (paper) | PID (ours) | PID (paper) |"
-    );
-    let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---:|");
+    use plots::Align::{Left, Right};
+    let mut md = plots::Table::new(&[
+        ("scenario", Left),
+        ("figure", Left),
+        ("ASTSMC (ours)", Right),
+        ("ASTSMC (paper)", Right),
+        ("BSMC (ours)", Right),
+        ("BSMC (paper)", Right),
+        ("PID (ours)", Right),
+        ("PID (paper)", Right),
+    ]);
     for (scenario, results) in rows {
         let table = paper.table_for(scenario);
         let get = |k: ControllerKind| results.iter().find(|(kind, _)| *kind == k).map(|(_, r)| r);
@@ -192,13 +197,12 @@ pub fn comparison_markdown(
             |name: &str,
              ours: &dyn Fn(&EpisodeResult) -> String,
              theirs: &dyn Fn(&crate::paper::PaperColumn) -> String| {
-                let _ = write!(md, "| {scenario} | {name} |");
+                let mut cells = vec![scenario.clone(), name.to_string()];
                 for k in kinds {
-                    let o = get(k).map_or("—".into(), ours);
-                    let p = table.map_or("—".into(), |t| theirs(t.column(k)));
-                    let _ = write!(md, " {o} | {p} |");
+                    cells.push(get(k).map_or("—".into(), ours));
+                    cells.push(table.map_or("—".into(), |t| theirs(t.column(k))));
                 }
-                let _ = writeln!(md);
+                md.row(cells);
             };
         line("outcome", &|r| outcome_text(r), &|_| "completed".into());
         for (a, name) in AXES.iter().enumerate() {
@@ -240,5 +244,5 @@ pub fn comparison_markdown(
             &|_| "—".into(),
         );
     }
-    md
+    md.markdown()
 }

@@ -1,7 +1,6 @@
 //! `tuner pso`: the paper's gain tuning, its outputs and its comparison with Tables I-V.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -125,15 +124,11 @@ pub fn write(dir: &Path, problem: &Problem, tuning: &Tuning) -> Result<Vec<PathB
     Ok(written)
 }
 
+/// One [`crate::pso::IterationStats`] row per iteration.
 fn write_convergence(path: &Path, result: &PsoResult) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "iteration,evaluations,gbest,mean,worst")?;
+    let mut w = csv::Writer::from_path(path)?;
     for s in &result.history {
-        writeln!(
-            w,
-            "{},{},{},{},{}",
-            s.iteration, s.evaluations, s.gbest, s.mean, s.worst
-        )?;
+        w.serialize(s)?;
     }
     w.flush()
 }
@@ -172,19 +167,16 @@ pub fn gains_table(problem: &Problem, tuning: &Tuning, paper: &Gains) -> String 
         target.vector(&problem.base),
         target.vector(&paper),
     );
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "{:<8} {:>12} {:>12} {:>12}",
-        "gain", "tuned", "default", "paper"
-    );
+    let mut table = plots::Table::numeric("gain", &["tuned", "default", "paper"]);
     for (i, label) in target.labels().iter().enumerate() {
-        let _ = writeln!(
-            out,
-            "{label:<8} {:>12.4} {:>12.4} {:>12.4}",
-            ours[i], base[i], theirs[i]
-        );
+        table.row([
+            label.to_string(),
+            format!("{:.4}", ours[i]),
+            format!("{:.4}", base[i]),
+            format!("{:.4}", theirs[i]),
+        ]);
     }
+    let mut out = table.text();
     let score = |g: &controller::gains::AstsmcGains| {
         let r = fly(&problem.scenario, &Gains::Astsmc(*g), &mut ());
         (problem.objective.of(&r), r.failed())
@@ -214,12 +206,19 @@ pub fn sweep_table(target: Target, runs: &[Tuning]) -> String {
         Target::Attitude => &paper.table_i,
         Target::Position => &paper.table_ii,
     };
-    let mut md = String::new();
-    let _ = writeln!(
-        md,
-        "| particles | iterations | time (ours) | time (paper) | speed-up | 1st iteration gbest (ours) | (paper) | last gbest (ours) | (paper) |"
+    let mut table = plots::Table::numeric(
+        "particles",
+        &[
+            "iterations",
+            "time (ours)",
+            "time (paper)",
+            "speed-up",
+            "1st iteration gbest (ours)",
+            "(paper)",
+            "last gbest (ours)",
+            "(paper)",
+        ],
     );
-    let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for t in runs {
         let first = t.result.history.first().map_or(f64::NAN, |s| s.gbest);
         let row = rows
@@ -234,13 +233,19 @@ pub fn sweep_table(target: Target, runs: &[Tuning]) -> String {
             ),
             None => ("—".into(), "—".into(), "—".into(), "—".into()),
         };
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:.2} s | {paper_time} | {speed_up} | {first:.4} | {p_first} | {:.4} | {p_last} |",
-            t.config.particles, t.config.iterations, t.wall_time_s, t.result.best_fitness
-        );
+        table.row([
+            t.config.particles.to_string(),
+            t.config.iterations.to_string(),
+            format!("{:.2} s", t.wall_time_s),
+            paper_time,
+            speed_up,
+            format!("{first:.4}"),
+            p_first,
+            format!("{:.4}", t.result.best_fitness),
+            p_last,
+        ]);
     }
-    md
+    table.markdown()
 }
 
 #[cfg(test)]

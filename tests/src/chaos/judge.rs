@@ -1,0 +1,191 @@
+//! The verdict of a flight trial: each check named, from what the bus showed and what the
+//! processes left in their files.
+
+use super::flight::Observed;
+use super::*;
+
+pub(super) fn judge(
+    config: &TrialConfig,
+    seen: &Observed,
+    outage_misses: &[u64],
+    result: &mut TrialResult,
+) {
+    let summaries = read_summaries(&config.dir);
+    let (mut lost, mut unaccounted) = (0u64, 0i64);
+    for s in &summaries {
+        for topic in ["state", "command"] {
+            let t = &s[topic];
+            let (p, r, l) = (
+                t["published"].as_u64().unwrap_or(0),
+                t["received"].as_u64().unwrap_or(0),
+                t["lost"].as_u64().unwrap_or(0),
+            );
+            lost += l;
+            unaccounted += p as i64 - r as i64 - l as i64;
+        }
+    }
+    result.samples_lost = lost;
+    result.samples_unaccounted = unaccounted;
+    result.checks.push(Check {
+        name: "every sample accounted for",
+        ok: unaccounted == 0 && !summaries.is_empty(),
+        detail: format!(
+            "{} monitor summaries, {lost} lost, {unaccounted} unaccounted",
+            summaries.len()
+        ),
+    });
+    result.recovered_after_s = seen.recovered_at_s.clone();
+
+    match config.target {
+        Target::Controller => {
+            let entries: Vec<f64> = seen
+                .mode_changes
+                .iter()
+                .filter(|(_, m)| *m == mode::FAILSAFE)
+                .map(|(t, _)| *t)
+                .collect();
+            result.failsafe_after_s = result
+                .fault_at_s
+                .iter()
+                .map(|f| {
+                    entries
+                        .iter()
+                        .find(|&&t| t >= f - PERIOD_S)
+                        .map_or(f64::INFINITY, |t| t - f)
+                })
+                .collect();
+            let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S;
+            result.checks.push(Check {
+                name: "failsafe within timeout + 2 periods",
+                ok: result.failsafe_after_s.len() == config.faults as usize
+                    && result.failsafe_after_s.iter().all(|&t| t <= bound),
+                detail: format!("{:?} s (bound {bound} s)", result.failsafe_after_s),
+            });
+            result.checks.push(Check {
+                name: "never below the ground",
+                ok: seen.lowest_z_in_failsafe > -0.05,
+                detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
+            });
+            let back = seen
+                .mode_changes
+                .iter()
+                .filter(|(_, m)| *m == mode::NORMAL)
+                .count();
+            result.checks.push(Check {
+                name: "normal again, tracking within 2 s",
+                ok: back >= config.faults as usize
+                    && seen.recovered_at_s.len() >= config.faults as usize
+                    && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
+                detail: format!(
+                    "{back} returns to normal, recovered after {:?} s",
+                    seen.recovered_at_s
+                ),
+            });
+        }
+        Target::Plant => {
+            let log =
+                std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
+            let reported = log.matches("no fresh state").count();
+            result.checks.push(Check {
+                name: "controller silent while the plant is gone, and says so",
+                ok: seen.commands_while_plant_gone == 0 && reported >= config.faults as usize,
+                detail: format!(
+                    "{} commands; {reported} stale-state reports for {} faults",
+                    seen.commands_while_plant_gone, config.faults
+                ),
+            });
+            let runs = summaries
+                .last()
+                .and_then(|s| s["runs"].as_u64())
+                .unwrap_or(0);
+            let ended = summaries
+                .last()
+                .and_then(|s| s["ended_by"].as_str().map(str::to_string))
+                .unwrap_or_default();
+            let final_error = summaries
+                .last()
+                .and_then(|s| s["final_position_error_m"].as_f64())
+                .unwrap_or(f64::INFINITY);
+            result.checks.push(Check {
+                name: "the flight restarts cleanly",
+                ok: runs == 1 + u64::from(config.faults)
+                    && ended == "end_of_run"
+                    && final_error < 0.05,
+                detail: format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
+            });
+        }
+        Target::Monitor => {
+            let extra = outage_misses.iter().sum::<u64>();
+            let outage_periods = (config.delay_s / PERIOD_S) as u64 * u64::from(config.faults);
+            result.checks.push(Check {
+                name: "the loop does not notice the monitor's death",
+                // A handful of misses per second is this VM's own rate; the monitor must add none.
+                ok: extra as f64 <= 2.0 + 0.01 * outage_periods as f64,
+                detail: format!(
+                    "{extra} deadline misses in {outage_periods} periods without a monitor"
+                ),
+            });
+            // A SIGKILLed monitor writes no summary, only its CSV so far; each new one writes its
+            // files into the next `attach-<n>/`, so only the last monitor's summary exists.
+            let killed = if config.fault == Fault::Kill {
+                config.faults as usize
+            } else {
+                0
+            };
+            let killed_dirs: Vec<PathBuf> = std::iter::once(config.dir.clone())
+                .chain((2..).map(|n| config.dir.join(format!("attach-{n}"))))
+                .take(killed)
+                .collect();
+            let valid: Result<Vec<String>, String> = killed_dirs
+                .iter()
+                .map(|d| csv_valid(&d.join("samples.csv")))
+                .collect();
+            result.checks.push(Check {
+                name: "the killed monitors' CSVs are valid",
+                ok: valid.is_ok(),
+                detail: valid.map(|v| v.join(", ")).unwrap_or_else(|e| e),
+            });
+            let last_dir = if killed == 0 {
+                config.dir.clone()
+            } else {
+                config.dir.join(format!("attach-{}", killed + 1))
+            };
+            let attached = summaries.len() == 1
+                && last_dir.join("summary.json").exists()
+                && summaries[0]["state"]["received"].as_u64().unwrap_or(0) > 0;
+            result.checks.push(Check {
+                name: "a new monitor re-attaches",
+                ok: attached,
+                detail: format!(
+                    "{} summaries, the last in {}",
+                    summaries.len(),
+                    last_dir.display()
+                ),
+            });
+        }
+        Target::Worker => {}
+    }
+}
+
+/// Every line but the last complete, parsable and as wide as the header; the number of rows.
+pub(super) fn csv_valid(path: &Path) -> Result<String, String> {
+    if std::fs::metadata(path).map_err(|e| e.to_string())?.len() == 0 {
+        return Err("empty".into());
+    }
+    let rows = monitor::read_samples(path).map_err(|e| e.to_string())?;
+    Ok(format!("{} complete rows", rows.len()))
+}
+
+/// The monitor's `summary.json`, then those of the monitors that re-attached.
+pub(super) fn read_summaries(dir: &Path) -> Vec<serde_json::Value> {
+    let mut dirs = vec![dir.to_path_buf()];
+    dirs.extend(
+        (2..)
+            .map(|n| dir.join(format!("attach-{n}")))
+            .take_while(|d| d.exists()),
+    );
+    dirs.iter()
+        .filter_map(|d| std::fs::read_to_string(d.join("summary.json")).ok())
+        .filter_map(|t| serde_json::from_str(&t).ok())
+        .collect()
+}
