@@ -5,8 +5,8 @@
 //! - [`SequenceAccount`]: published, received and lost samples of a topic, from their `seq`.
 //! - [`Tracker`]: pairs each state with the command that answered it and keeps the tracking
 //!   error, ITAE and control statistics with the same code as the offline runner.
-//! - [`Recorder`]: writes `samples.csv` ([`SampleRecord`] rows) from its own thread, flushing at
-//!   least every 100 ms; [`read_samples`] reads it back.
+//! - [`Recorder`]: writes `samples.csv` (`runner::FlightRecord` rows, the schema of offline
+//!   traces) from its own thread, flushing at least every 100 ms; [`read_samples`] reads it back.
 //! - [`Summary`]: the schema of `summary.json` (`docs/pipeline.md`).
 //! - [`report`]: `summary.json`, `summary.txt`, `latency.hgrm` and the plots of a finished run.
 //!
@@ -26,7 +26,7 @@ pub use accounting::SequenceAccount;
 pub use error::{MonitorError, io_error};
 pub use histogram::{Histograms, LatencyHistogram, Percentiles};
 pub use recorder::{Recorder, Row};
-pub use samples::{SampleRecord, read_samples};
+pub use samples::{read_samples, sample_record};
 pub use summary::{SCHEMA, Summary, TopicCounts};
 pub use tracker::{Pair, Tracker};
 

@@ -7,7 +7,7 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::{Pair, SampleRecord};
+use crate::{Pair, sample_record};
 
 /// Rows the receive loop may be ahead of the disk (8 s of a 2 ms loop).
 const QUEUE: usize = 4096;
@@ -32,7 +32,7 @@ impl Recorder {
             .has_headers(false)
             .from_writer(File::create(path)?);
         // The header line goes out at once, so that even a file of no rows names its columns.
-        file.write_record(&SampleRecord::header())?;
+        file.write_record(&crate::samples::header())?;
         file.flush()?;
         let (sender, receiver) = sync_channel(QUEUE);
         let writer = std::thread::Builder::new()
@@ -80,7 +80,7 @@ fn write_rows(mut file: csv::Writer<File>, rows: Receiver<Row>) -> io::Result<u6
                     _ => 0,
                 };
                 previous = Some((h.run_id, h.publish_stamp_ns));
-                file.serialize(SampleRecord::new(&row, period))?;
+                file.serialize(sample_record(&row, period))?;
                 written += 1;
             }
             Err(RecvTimeoutError::Timeout) => {}

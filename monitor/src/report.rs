@@ -130,11 +130,11 @@ fn write_plots(dir: &Path, h: &Histograms) -> Result<(), MonitorError> {
 
     let csv = dir.join("samples.csv");
     let samples = crate::read_samples(&csv).map_err(|e| io_error(&csv)(e.into()))?;
-    let column = |f: fn(&crate::SampleRecord) -> f64| samples.iter().map(f).collect::<Vec<_>>();
+    let column = |f: fn(&runner::FlightRecord) -> f64| samples.iter().map(f).collect::<Vec<_>>();
     let columns = [
         column(|r| r.t_s),
-        column(|r| r.period_ns as f64),
-        column(|r| r.wake_latency_ns as f64),
+        column(|r| r.period_ns.unwrap_or(0) as f64),
+        column(|r| r.wake_latency_ns.unwrap_or(0) as f64),
         column(|r| r.x_m),
         column(|r| r.y_m),
         column(|r| r.z_m),

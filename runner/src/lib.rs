@@ -4,7 +4,8 @@
 //!   [`Accumulator`] that scores every period; the tuner's offline and pipeline routes, the
 //!   monitor's tracking and the tests' oracle all score with it, so their figures agree bit for
 //!   bit for the same samples.
-//! - [`trace`]: every period of an episode kept in memory and written as CSV.
+//! - [`trace`]: every period of an episode kept in memory, and [`FlightRecord`], the one CSV row
+//!   of offline traces and live flights.
 //!
 //! Nothing here knows of processes or transport.
 
@@ -15,4 +16,4 @@ pub use episode::{
     Accumulator, DIVERGENCE_PENALTY, Divergence, EpisodeResult, FLY_AWAY_M, Outcome, Recorder,
     StepRecord, fly,
 };
-pub use trace::{Trace, TraceRow};
+pub use trace::{FlightRecord, Trace, TraceRow};

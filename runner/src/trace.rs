@@ -13,6 +13,7 @@ use crate::{Recorder, StepRecord};
 /// What one control period leaves in the trace.
 #[derive(Debug, Clone, Copy)]
 pub struct TraceRow {
+    pub tick: u64,
     pub t_s: f64,
     pub state: State,
     pub reference_m: Vector3<f64>,
@@ -29,11 +30,18 @@ pub struct Trace {
     pub rows: Vec<TraceRow>,
 }
 
-/// One line of an episode's CSV file; the columns are described in `docs/outputs.md`. The
-/// super-twisting columns are empty for controllers without them.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct TraceRecord {
+/// One line of a flight's CSV file, offline (`tuner evaluate`) or live (the monitor's
+/// `samples.csv`): one schema for both, described in `docs/outputs.md`. The bus and loop columns
+/// are empty offline; the super-twisting columns are empty for controllers without them.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct FlightRecord {
     pub t_s: f64,
+    /// The control period's index.
+    pub tick: u64,
+    /// The state sample's sequence number on the bus.
+    pub seq: Option<u64>,
+    /// The plant's mode (`docs/bus.md` gives the numbers).
+    pub mode: Option<u32>,
     pub x_m: f64,
     pub y_m: f64,
     pub z_m: f64,
@@ -73,6 +81,17 @@ pub struct TraceRecord {
     pub qd1: f64,
     pub qd2: f64,
     pub qd3: f64,
+    /// Publish stamp minus the previous state's of the same run.
+    pub period_ns: Option<u64>,
+    /// How late after its deadline the plant published the state.
+    pub wake_latency_ns: Option<u64>,
+    /// The plant's round trip for the previous period.
+    pub round_trip_prev_ns: Option<u64>,
+    /// State publish to command publish.
+    pub controller_response_ns: Option<u64>,
+    pub compute_ns: Option<u64>,
+    pub deadline_misses: Option<u64>,
+    pub missed_ticks: Option<u64>,
     pub sigma_x: Option<f64>,
     pub sigma_y: Option<f64>,
     pub sigma_z: Option<f64>,
@@ -93,8 +112,9 @@ pub struct TraceRecord {
     pub beta_q3: Option<f64>,
 }
 
-impl From<&TraceRow> for TraceRecord {
-    fn from(r: &TraceRow) -> TraceRecord {
+impl From<&TraceRow> for FlightRecord {
+    /// The columns a run has offline; the bus and loop columns stay empty.
+    fn from(r: &TraceRow) -> FlightRecord {
         let s = &r.state;
         let euler = attitude::euler_rad(&s.attitude);
         let (q, qd, e) = (&s.attitude, &r.setpoint, &r.error);
@@ -102,8 +122,9 @@ impl From<&TraceRow> for TraceRecord {
         let sigma = |i: usize| t.map(|t| t.sigma[i]);
         let alpha = |i: usize| t.map(|t| t.alpha[i]);
         let beta = |i: usize| t.map(|t| t.beta[i]);
-        TraceRecord {
+        FlightRecord {
             t_s: r.t_s,
+            tick: r.tick,
             x_m: s.position_m.x,
             y_m: s.position_m.y,
             z_m: s.position_m.z,
@@ -161,6 +182,7 @@ impl From<&TraceRow> for TraceRecord {
             beta_q1: beta(3),
             beta_q2: beta(4),
             beta_q3: beta(5),
+            ..FlightRecord::default()
         }
     }
 }
@@ -177,17 +199,17 @@ impl Trace {
         self.rows.iter().map(|r| (r.t_s, f(r))).collect()
     }
 
-    /// Writes one [`TraceRecord`] per period, with a header line.
+    /// Writes one [`FlightRecord`] per period, with a header line.
     pub fn write_csv(&self, path: &Path) -> std::io::Result<()> {
         let mut w = csv::Writer::from_path(path)?;
         for r in &self.rows {
-            w.serialize(TraceRecord::from(r))?;
+            w.serialize(FlightRecord::from(r))?;
         }
         w.flush()
     }
 
     /// Reads back what [`Trace::write_csv`] wrote.
-    pub fn read_csv(path: &Path) -> Result<Vec<TraceRecord>, csv::Error> {
+    pub fn read_csv(path: &Path) -> Result<Vec<FlightRecord>, csv::Error> {
         csv::Reader::from_path(path)?.deserialize().collect()
     }
 }
@@ -195,6 +217,7 @@ impl Trace {
 impl Recorder for Trace {
     fn record(&mut self, step: &StepRecord) {
         self.rows.push(TraceRow {
+            tick: step.k,
             t_s: step.t_s,
             state: *step.state,
             reference_m: step.reference.position_m,
@@ -229,7 +252,7 @@ mod tests {
             std::fs::remove_file(&path).unwrap();
             assert_eq!(back.len(), trace.rows.len());
             for (record, row) in back.iter().zip(&trace.rows) {
-                assert_eq!(*record, TraceRecord::from(row));
+                assert_eq!(*record, FlightRecord::from(row));
             }
             assert_eq!(
                 back[10].sigma_x.is_some(),

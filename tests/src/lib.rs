@@ -182,25 +182,37 @@ pub fn leftovers(domain: &str) -> Vec<PathBuf> {
     bus::cleanup::domain_files(&bus::Domain::new(domain).expect("valid domain"))
 }
 
+/// Every process's pid and command line, from `/proc`.
+fn command_lines() -> Vec<(u32, Vec<String>)> {
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|entry| {
+            let pid = entry.file_name().to_string_lossy().parse::<u32>().ok()?;
+            let cmdline = std::fs::read(entry.path().join("cmdline")).ok()?;
+            let args = cmdline
+                .split(|b| *b == 0)
+                .map(|a| String::from_utf8_lossy(a).into_owned())
+                .collect();
+            Some((pid, args))
+        })
+        .collect()
+}
+
 /// Processes whose command line mentions `domain` (a leaked plant, controller or monitor).
 pub fn processes_on(domain: &str) -> Vec<String> {
-    let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return found;
-    };
-    for entry in entries.flatten() {
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let args: Vec<String> = cmdline
-            .split(|b| *b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
-        if args.iter().any(|a| a == domain) && !args.iter().any(|a| a.ends_with("launch.sh")) {
-            found.push(args.join(" "));
-        }
-    }
-    found
+    command_lines()
+        .into_iter()
+        .filter(|(_, args)| {
+            args.iter().any(|a| a == domain)
+                && !args
+                    .iter()
+                    .any(|a| a.ends_with("launch.sh") || a.ends_with("quadloop"))
+        })
+        .map(|(_, args)| args.join(" "))
+        .collect()
 }
 
 /// `summary.json` of a run directory.
@@ -225,26 +237,11 @@ pub fn tuner(args: &[&str]) -> Command {
 
 /// Pids of the processes whose command line holds all of `words`.
 pub fn pids_with(words: &[&str]) -> Vec<u32> {
-    let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return found;
-    };
-    for entry in entries.flatten() {
-        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let args: Vec<String> = cmdline
-            .split(|b| *b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
-        if words.iter().all(|w| args.iter().any(|a| a == w)) {
-            found.push(pid);
-        }
-    }
-    found
+    command_lines()
+        .into_iter()
+        .filter(|(_, args)| words.iter().all(|w| args.iter().any(|a| a == w)))
+        .map(|(pid, _)| pid)
+        .collect()
 }
 
 pub mod chaos;

@@ -134,12 +134,13 @@ fn assert_bitwise_equal(out: &Path, trace: &Trace, result: &runner::EpisodeResul
             unreachable!("a record is an object")
         };
         let serde_json::Value::Object(offline) =
-            serde_json::to_value(runner::trace::TraceRecord::from(row)).unwrap()
+            serde_json::to_value(runner::FlightRecord::from(row)).unwrap()
         else {
             unreachable!("a record is an object")
         };
         for (column, expected) in &offline {
-            let Some(value) = live.get(column) else {
+            // Offline, the bus and loop columns are empty.
+            let Some(value) = live.get(column).filter(|_| !expected.is_null()) else {
                 continue;
             };
             let bits = |v: &serde_json::Value| v.as_f64().map(f64::to_bits);
