@@ -193,10 +193,15 @@ fn supervise(procs: &mut [Proc], dir: &Path, seconds: u64, stop: &Stop) -> Resul
             }
             Waited::Exited => {}
         }
-        if let Some(p) = procs
-            .iter()
-            .find(|p| p.exit().is_some_and(|e| !e.success()))
-        {
+        // The monitor's verdict codes (3 and up: a failsafe in a stall, say) judge the flight,
+        // which was still measured; its summary says why.
+        let failed = |p: &&Proc| {
+            p.exit().is_some_and(|e| {
+                let verdict = p.name() == "monitor" && e.code().is_some_and(|c| c >= 3);
+                !(e.success() || verdict)
+            })
+        };
+        if let Some(p) = procs.iter().find(failed) {
             let log = dir.join(format!("{}.log", p.name()));
             return Err(BenchError::Failed {
                 name: p.name().to_string(),

@@ -60,6 +60,20 @@ pub fn alive_node_names(domain: &Domain) -> Result<Vec<String>, BusError> {
     Ok(names)
 }
 
+/// Removes what the domain's dead nodes left (their ports among it), so that a restarted process
+/// can take a dead one's place on a topic that admits one publisher. Returns how many it removed.
+pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, BusError> {
+    let mut removed = 0;
+    list_nodes(domain, |state| {
+        if let NodeState::Dead(view) = state
+            && view.try_remove_stale_resources().is_ok()
+        {
+            removed += 1;
+        }
+    })?;
+    Ok(removed)
+}
+
 /// Counts the domain's nodes by state: `(alive, dead)`.
 pub fn node_counts(domain: &Domain) -> Result<(usize, usize), BusError> {
     let (mut alive, mut dead) = (0, 0);

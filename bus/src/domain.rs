@@ -37,6 +37,16 @@ pub enum Topic {
 }
 
 impl Topic {
+    /// How many publishers the topic admits at once. The loop's topics have one sender each,
+    /// and admit only it: a second process publishing states or commands is refused, not mixed
+    /// into the flight. The others admit a replacement beside a dead sender awaiting cleanup.
+    pub fn max_publishers(self) -> usize {
+        match self {
+            Topic::State | Topic::Command => 1,
+            _ => 2,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Topic::State => "state",

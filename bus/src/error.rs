@@ -19,6 +19,16 @@ pub enum BusError {
         #[source]
         source: Source,
     },
+    #[error(
+        "topic `{service}` admits one publisher and has {publishers}: is another process (a second \
+         plant or controller) publishing on this domain?"
+    )]
+    TopicTaken {
+        service: String,
+        publishers: usize,
+        #[source]
+        source: Source,
+    },
     #[error("iceoryx2 node `{node}` on domain `{domain}`: {action} failed: {source}")]
     Node {
         node: String,

@@ -18,7 +18,8 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use crate::payload::{CandidateSample, EpisodeSample, FitnessSample, GainsSample, JobSample};
 use crate::{BusError, CommandSample, Domain, StateSample, Topic};
 
-/// Publishers per topic: one, plus room for a replacement while a dead one awaits cleanup.
+/// Publishers of the topics many may send on (gains, episode, job, candidates, fitness): one,
+/// plus room for a replacement while a dead one awaits cleanup.
 const MAX_PUBLISHERS: usize = 2;
 const MAX_SUBSCRIBERS: usize = 8;
 const MAX_NODES: usize = 16;
@@ -153,10 +154,7 @@ impl Bus {
     pub fn outbox<T: Payload>(&self) -> Result<Outbox<T>, BusError> {
         let service = self.publish_subscribe::<T>()?;
         let name = self.domain.service_name(T::TOPIC);
-        let publisher = service
-            .publisher_builder()
-            .create()
-            .map_err(|e| port_error(&name, "creating the publisher", e))?;
+        let publisher = self.publisher(&service, &name)?;
         let notifier = self
             .event(T::TOPIC)?
             .notifier_builder()
@@ -168,6 +166,39 @@ impl Bus {
             publisher,
             notifier,
         })
+    }
+
+    /// The topic's publisher. On a topic that admits one, a restarted process may find its dead
+    /// predecessor's port still registered: it removes the domain's dead nodes and tries again,
+    /// for as long as an open may take. A live publisher is never displaced: a second process
+    /// (a forger, a second plant) is refused.
+    fn publisher<T: Payload>(
+        &self,
+        service: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        name: &str,
+    ) -> Result<Publisher<ipc::Service, T, ()>, BusError> {
+        use iceoryx2::port::publisher::PublisherCreateError;
+        let mut attempt = 1;
+        loop {
+            match service.publisher_builder().create() {
+                Ok(p) => return Ok(p),
+                Err(PublisherCreateError::ExceedsMaxSupportedPublishers)
+                    if attempt < OPEN_ATTEMPTS =>
+                {
+                    attempt += 1;
+                    crate::cleanup::remove_dead_nodes(&self.domain)?;
+                    std::thread::sleep(OPEN_RETRY_PAUSE);
+                }
+                Err(e @ PublisherCreateError::ExceedsMaxSupportedPublishers) => {
+                    return Err(BusError::TopicTaken {
+                        service: name.to_string(),
+                        publishers: service.dynamic_config().number_of_publishers(),
+                        source: Box::new(e),
+                    });
+                }
+                Err(e) => return Err(port_error(name, "creating the publisher", e)),
+            }
+        }
     }
 
     /// A subscriber of `T`'s topic with its listener.
@@ -226,7 +257,7 @@ impl Bus {
             self.node
                 .service_builder(&service_name)
                 .publish_subscribe::<T>()
-                .max_publishers(MAX_PUBLISHERS)
+                .max_publishers(T::TOPIC.max_publishers())
                 .max_subscribers(MAX_SUBSCRIBERS)
                 .max_nodes(MAX_NODES)
                 .history_size(1)

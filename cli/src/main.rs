@@ -64,6 +64,9 @@ struct LaunchArgs {
     /// Do not hold /dev/cpu_dma_latency at 0 during the flight.
     #[arg(long)]
     allow_idle_states: bool,
+    /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
+    #[arg(long)]
+    max_miss_rate: Option<f64>,
     /// How long the plant waits for each command, µs.
     #[arg(long, default_value = "1000")]
     command_budget_us: String,
@@ -112,6 +115,11 @@ fn main() -> ExitCode {
 
 fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     let domain = Domain::new(&a.domain).map_err(|e| format!("--domain: {e}"))?;
+    if let Some(r) = a.max_miss_rate
+        && !(0.0..=1.0).contains(&r)
+    {
+        return Err(format!("--max-miss-rate must be within 0..=1, got {r}"));
+    }
     let bin_dir = match a
         .bin_dir
         .or_else(|| std::env::var_os("QUADLOOP_BIN_DIR").map(PathBuf::from))
@@ -172,6 +180,9 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         latest_link_in,
         plant_args: plant,
         controller_args: controller,
-        monitor_args: Vec::new(),
+        monitor_args: a
+            .max_miss_rate
+            .map(|r| vec!["--max-miss-rate".to_string(), r.to_string()])
+            .unwrap_or_default(),
     })
 }

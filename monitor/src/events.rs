@@ -20,6 +20,9 @@ pub enum EventKind {
     ProcessDied { process: String },
     /// A process of that name is on the bus again.
     ProcessBack { process: String },
+    /// The plant published nothing for `ticks` periods (it was frozen or starved) and the
+    /// watchdog flew them; `duration_ms` between its last two states.
+    PlantStalled { ticks: u64, duration_ms: f64 },
     /// After a failsafe (or a new run), the position error is under 10 cm again, `after_s`
     /// of simulated time after the plant went back to NORMAL.
     TrackingRecovered { after_s: f64, error_m: f64 },

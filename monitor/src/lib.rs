@@ -7,6 +7,7 @@
 //!   error, ITAE and control statistics with the same code as the offline runner.
 //! - [`Recorder`]: writes `samples.csv` (`runner::FlightRecord` rows, the schema of offline
 //!   traces) from its own thread, flushing at least every 100 ms; [`read_samples`] reads it back.
+//! - [`verdict`]: clean, or corrupted for named reasons with their exit codes.
 //! - [`Summary`]: the schema of `summary.json` (`docs/pipeline.md`).
 //! - [`report`]: `summary.json`, `summary.txt`, `latency.hgrm` and the plots of a finished run.
 //!
@@ -21,6 +22,7 @@ pub mod report;
 mod samples;
 mod summary;
 mod tracker;
+pub mod verdict;
 
 pub use accounting::SequenceAccount;
 pub use error::{MonitorError, io_error};

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use crate::Percentiles;
 
 /// Identifies the layout of `summary.json`.
-pub const SCHEMA: &str = "quadloop.summary.v1";
+pub const SCHEMA: &str = "quadloop.summary.v2";
 
 /// Sample accounting of one topic: `received + lost = published`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -47,6 +47,9 @@ pub struct Summary {
     /// `end_of_run` when the plant finished the scenario, `plant_stopped` when the plant was
     /// stopped before its end, `signal` when the monitor was stopped.
     pub ended_by: String,
+    /// `clean`, or `corrupted` for the `reasons` (`docs/reliability.md`).
+    pub verdict: String,
+    pub reasons: Vec<crate::verdict::Reason>,
     /// Plant runs seen (more than one when the plant was restarted).
     pub runs: u64,
     /// Simulated time of the last state, s.

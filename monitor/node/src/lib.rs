@@ -10,10 +10,12 @@ use bus::payload::{loop_flags, state_flags};
 use bus::{Bus, CommandSample, Depth, Domain, StateSample, Watcher};
 
 use monitor::events::{Event, EventKind, mode_name};
+use monitor::verdict::{Corruption, Judge, verdict_name};
 use monitor::{
     Histograms, MonitorError, Recorder, SCHEMA, SequenceAccount, Summary, Tracker, io_error,
     report, wake_latency_ns,
 };
+use runner::Divergence;
 
 /// The monitor drains both topics on its own schedule instead of waking with every sample (its
 /// inboxes have no listeners, so publishers spend no notification on it): every 10 ms in real
@@ -29,6 +31,10 @@ pub struct MonitorConfig {
     pub out_dir: PathBuf,
     /// Print a one-line status this often (None: never).
     pub status_every: Option<Duration>,
+    /// Faults are injected (the chaos runner): failsafes and restarts do not corrupt the flight.
+    pub expect_faults: bool,
+    /// A deadline miss rate above this corrupts the flight.
+    pub max_miss_rate: Option<f64>,
 }
 
 /// What the receive loop has seen so far.
@@ -55,6 +61,7 @@ struct Watch {
     recovering_since_s: Option<f64>,
     /// Live nodes and deaths of the watched processes at the last look.
     processes: [(u32, u64); WATCHED.len()],
+    judge: Judge,
 }
 
 /// How often the monitor reads which processes are alive.
@@ -71,6 +78,43 @@ impl Watch {
         let new_run = self
             .last_state
             .is_none_or(|last| last.header.run_id != h.run_id);
+        let current = self.run_id();
+        if s.is_end_of_run() && new_run {
+            // Not this run's plant: ignored, so that it cannot end the watch.
+            self.judge.flag(Corruption::ForeignEndOfRun, || {
+                format!("an END_OF_RUN of run {} during run {}", h.run_id, current)
+            });
+            return;
+        }
+        if new_run && self.last_state.is_some() && !self.judge.expect_faults {
+            self.judge.flag(Corruption::ForeignSamples, || {
+                format!(
+                    "states of a second plant run {} after run {}",
+                    h.run_id, current
+                )
+            });
+        }
+        if !s.is_finite() {
+            self.judge.flag(Corruption::NonFiniteState, || {
+                format!("state {} holds a non-finite value", h.seq)
+            });
+        }
+        if let Some(last) = self
+            .last_state
+            .filter(|l| !new_run && h.tick > l.header.tick + 1)
+        {
+            self.event(
+                h.sim_time_s,
+                EventKind::PlantStalled {
+                    ticks: h.tick - last.header.tick - 1,
+                    duration_ms: h
+                        .publish_stamp_ns
+                        .saturating_sub(last.header.publish_stamp_ns)
+                        as f64
+                        * 1e-6,
+                },
+            );
+        }
         if new_run && let Some(last) = self.last_state {
             self.closed_misses += last.header.loop_figures.deadline_misses;
             self.closed_missed_ticks += last.header.loop_figures.missed_ticks;
@@ -105,6 +149,11 @@ impl Watch {
             );
             if h.mode == mode::NORMAL {
                 self.recovering_since_s = Some(h.sim_time_s);
+            }
+            if h.mode == mode::FAILSAFE && !self.judge.expect_faults {
+                self.judge.flag(Corruption::UnexpectedFailsafe, || {
+                    format!("the failsafe flew from t = {:.3} s", h.sim_time_s)
+                });
             }
         }
         self.lockstep = h.flags & state_flags::LOCKSTEP != 0;
@@ -160,7 +209,25 @@ impl Watch {
         self.histograms
             .response
             .record(h.publish_stamp_ns.saturating_sub(h.state_stamp_ns));
+        let current = self.run_id();
+        if self.last_state.is_some_and(|s| s.header.run_id != h.run_id) {
+            self.judge.flag(Corruption::ForeignSamples, || {
+                format!("a command for run {} during run {}", h.run_id, current)
+            });
+        }
         if let Some(pair) = self.tracker.on_command(c) {
+            match self.tracker.divergence() {
+                Some(Divergence::NonFinite) => self.judge.flag(Corruption::NonFiniteState, || {
+                    format!(
+                        "a non-finite state or command at t = {:.3} s",
+                        pair.state.header.sim_time_s
+                    )
+                }),
+                Some(d) => self.judge.flag(Corruption::LeftEnvelope, || {
+                    format!("{d:?} at t = {:.3} s", pair.state.header.sim_time_s)
+                }),
+                None => {}
+            }
             let error = pair.error.position_m.norm();
             if let Some(since) = self
                 .recovering_since_s
@@ -180,6 +247,10 @@ impl Watch {
         }
     }
 
+    fn run_id(&self) -> u64 {
+        self.last_state.map_or(0, |s| s.header.run_id)
+    }
+
     fn event(&mut self, sim_time_s: f64, kind: EventKind) {
         self.events.push(Event {
             wall_s: rt::now_ns().saturating_sub(self.started_ns) as f64 * 1e-9,
@@ -194,7 +265,8 @@ impl Watch {
         for (i, name) in WATCHED.iter().enumerate() {
             let now = (watcher.alive(name), watcher.departures(name));
             let (alive, deaths) = self.processes[i];
-            if now.1 > deaths {
+            // After the end of the run the processes leave on purpose.
+            if now.1 > deaths && !self.ended {
                 self.event(
                     t,
                     EventKind::ProcessDied {
@@ -245,8 +317,14 @@ impl Watch {
         let (deadline_misses, missed_ticks) = self.misses();
         let (state, command) = (self.states.counts(), self.commands.counts());
         let h = &self.histograms;
+        let miss_rate = deadline_misses as f64 / self.served_periods.max(1) as f64;
+        let mut judge = self.judge.clone();
+        judge.check_miss_rate(miss_rate);
+        let reasons = judge.reasons();
         Summary {
             schema: SCHEMA.into(),
+            verdict: verdict_name(&reasons).into(),
+            reasons,
             domain: domain.name().into(),
             run_id: last.header.run_id,
             mode: if self.lockstep {
@@ -272,7 +350,7 @@ impl Watch {
             controller_compute_ns: h.compute.percentiles(),
             controller_response_ns: h.response.percentiles(),
             deadline_misses,
-            deadline_miss_rate: deadline_misses as f64 / self.served_periods.max(1) as f64,
+            deadline_miss_rate: miss_rate,
             missed_ticks,
             published: state.published + command.published,
             received: state.received + command.received,
@@ -347,6 +425,7 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     let csv = dir.join("samples.csv");
     let mut recorder = Recorder::create(&csv).map_err(io_error(&csv))?;
     let mut watch = Watch {
+        judge: Judge::new(config.expect_faults, config.max_miss_rate),
         started_ns: rt::now_ns(),
         events: Vec::with_capacity(1024),
         ..Watch::default()

@@ -22,6 +22,13 @@ struct Cli {
     /// Seconds between status lines; 0 for none.
     #[arg(long, default_value_t = 1.0)]
     status_every: f64,
+    /// Faults are injected on purpose (the chaos runner): a failsafe or a restarted process does
+    /// not make the flight corrupted.
+    #[arg(long)]
+    expect_faults: bool,
+    /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
+    #[arg(long)]
+    max_miss_rate: Option<f64>,
     /// Do not watch: remove what dead processes of the domain left in shared memory, report
     /// what remains (exit code 1 if anything does), and exit.
     #[arg(long)]
@@ -53,8 +60,16 @@ fn main() -> ExitCode {
             chrono::Utc::now().format("%Y%m%d-%H%M%S")
         ))
     });
+    if let Some(r) = cli.max_miss_rate
+        && !(0.0..=1.0).contains(&r)
+    {
+        eprintln!("monitor: --max-miss-rate must be within 0..=1, got {r}");
+        return ExitCode::from(2);
+    }
     let stop = rt::stop_on_signals();
     let config = MonitorConfig {
+        expect_faults: cli.expect_faults,
+        max_miss_rate: cli.max_miss_rate,
         domain,
         out_dir,
         status_every: (cli.status_every > 0.0).then(|| Duration::from_secs_f64(cli.status_every)),
@@ -67,7 +82,13 @@ fn main() -> ExitCode {
                 finished.dir.display(),
                 rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6
             );
-            ExitCode::SUCCESS
+            let reasons = &finished.summary.reasons;
+            for r in reasons {
+                eprintln!("monitor: corrupted flight: {:?}: {}", r.kind, r.detail);
+            }
+            reasons
+                .first()
+                .map_or(ExitCode::SUCCESS, |r| ExitCode::from(r.kind.exit_code()))
         }
         Err(e) => {
             eprintln!("monitor: {e}");

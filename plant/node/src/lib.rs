@@ -51,6 +51,10 @@ pub struct PlantReport {
     pub loop_allocations: u64,
     /// Episodes flown on request (serving plant).
     pub episodes: u64,
+    /// Times the plant woke a whole period or more late (a frozen or starved process), and the
+    /// longest of those delays.
+    pub stalls: u64,
+    pub longest_stall_ns: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -111,6 +115,8 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
         total.deadline_misses += r.deadline_misses;
         total.missed_ticks += r.missed_ticks;
         total.loop_allocations += r.loop_allocations;
+        total.stalls += r.stalls;
+        total.longest_stall_ns = total.longest_stall_ns.max(r.longest_stall_ns);
         total.episodes += 1;
     }
     Ok(total)
@@ -185,11 +191,20 @@ fn fly(
             let wake = rt::now_ns();
             if wake >= deadline + period_ns {
                 let behind = ((wake - deadline) / period_ns).min(steps - tick);
+                // A plant that stalled got no command for these periods: to the vehicle that is
+                // a loss of commands, so each goes through the watchdog on the clock of its own
+                // deadline, and once the command timeout has passed the failsafe flies them.
+                let dead = watcher.as_ref().is_some_and(controller_dead);
                 for _ in 0..behind {
-                    plant.step(tick as f64 * dt, dt, &held);
+                    let t = tick as f64 * dt;
+                    let due = t0 + tick * period_ns;
+                    held = watchdog.wrench(due, tick, t, plant.state(), None, dead);
+                    plant.step(t, dt, &held);
                     tick += 1;
                 }
                 figures.missed_ticks += behind;
+                report.stalls += 1;
+                report.longest_stall_ns = report.longest_stall_ns.max(wake - deadline);
                 if tick >= steps {
                     break;
                 }
@@ -254,7 +269,7 @@ fn fly(
             }
         }
         if let Some(w) = &watcher {
-            let dead = w.alive("controller") == 0 && w.departures("controller") > 0;
+            let dead = controller_dead(w);
             held = watchdog.wrench(in_hand, tick, tick as f64 * dt, plant.state(), fresh, dead);
         }
 
@@ -298,6 +313,11 @@ fn fly(
     report.deadline_misses = figures.deadline_misses;
     report.missed_ticks = figures.missed_ticks;
     Ok(report)
+}
+
+/// Whether the controller's process is known dead: its node is gone from iceoryx2's list.
+fn controller_dead(w: &Watcher) -> bool {
+    w.alive("controller") == 0 && w.departures("controller") > 0
 }
 
 /// Waits until the controller (the command publisher, a state subscriber) and, if asked, the

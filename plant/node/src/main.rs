@@ -79,7 +79,7 @@ fn main() -> ExitCode {
     match node::run(&config, &stop) {
         Ok(r) => {
             eprintln!(
-                "plant: {}{} ticks, {} states published, {} deadline misses, {} missed ticks, {} allocations in the loop, peak RSS {:.1} MB{}",
+                "plant: {}{} ticks, {} states published, {} deadline misses, {} missed ticks, {} stalls (longest {:.1} ms, flown by the watchdog), {} allocations in the loop, peak RSS {:.1} MB{}",
                 if config.serve {
                     format!("{} episodes, ", r.episodes)
                 } else {
@@ -89,6 +89,8 @@ fn main() -> ExitCode {
                 r.published,
                 r.deadline_misses,
                 r.missed_ticks,
+                r.stalls,
+                r.longest_stall_ns as f64 / 1e6,
                 r.loop_allocations,
                 rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
                 if r.stopped_early {

@@ -52,6 +52,7 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
                 &config.dir.display().to_string(),
                 "--status-every",
                 "0",
+                "--expect-faults",
             ]),
             child: None,
         },
