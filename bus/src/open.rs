@@ -51,37 +51,37 @@ pub trait Payload: ZeroCopySend + Copy + Debug + 'static {
 
 impl Payload for StateSample {
     const TOPIC: Topic = Topic::State;
-    const TYPE_NAME: &'static str = "quadloop.StateSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.StateSample.v3";
 }
 
 impl Payload for CommandSample {
     const TOPIC: Topic = Topic::Command;
-    const TYPE_NAME: &'static str = "quadloop.CommandSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.CommandSample.v3";
 }
 
 impl Payload for GainsSample {
     const TOPIC: Topic = Topic::Gains;
-    const TYPE_NAME: &'static str = "quadloop.GainsSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.GainsSample.v3";
 }
 
 impl Payload for EpisodeSample {
     const TOPIC: Topic = Topic::Episode;
-    const TYPE_NAME: &'static str = "quadloop.EpisodeSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.EpisodeSample.v3";
 }
 
 impl Payload for JobSample {
     const TOPIC: Topic = Topic::Job;
-    const TYPE_NAME: &'static str = "quadloop.JobSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.JobSample.v3";
 }
 
 impl Payload for CandidateSample {
     const TOPIC: Topic = Topic::Candidates;
-    const TYPE_NAME: &'static str = "quadloop.CandidateSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.CandidateSample.v3";
 }
 
 impl Payload for FitnessSample {
     const TOPIC: Topic = Topic::Fitness;
-    const TYPE_NAME: &'static str = "quadloop.FitnessSample.v2";
+    const TYPE_NAME: &'static str = "quadloop.FitnessSample.v3";
 }
 
 /// How many samples a subscriber keeps.

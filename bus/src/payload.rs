@@ -6,7 +6,7 @@ use iceoryx2::prelude::*;
 
 /// Bumped whenever a payload's layout or meaning changes; it is part of the iceoryx2 type names,
 /// so processes of different versions fail to connect with a clear error.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Plant modes (`StateHeader::mode`).
 pub mod mode {
@@ -63,7 +63,10 @@ pub struct LoopFigures {
     pub heap_allocations: u64,
     /// [`loop_flags`].
     pub flags: u32,
-    pub reserved: u32,
+    /// States the plant has published in this run, this one not counted, as its own counter
+    /// says (modulo 2^32; a run is at most a day, 43.2 M periods): the publisher's side of the
+    /// accounting, independent of what a reader received.
+    pub published: u32,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -110,7 +113,7 @@ pub struct StateBody {
 /// The plant's state at one control period.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.StateSample.v2")]
+#[type_name("quadloop.StateSample.v3")]
 pub struct StateSample {
     pub header: StateHeader,
     pub body: StateBody,
@@ -136,7 +139,9 @@ pub struct CommandHeader {
     pub gains_id: u64,
     /// [`command_flags`].
     pub flags: u32,
-    pub reserved: u32,
+    /// Commands the controller has published since it started, this one not counted, as its
+    /// own counter says (modulo 2^32).
+    pub published: u32,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -158,7 +163,7 @@ pub struct CommandBody {
 /// The controller's answer to one state.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.CommandSample.v2")]
+#[type_name("quadloop.CommandSample.v3")]
 pub struct CommandSample {
     pub header: CommandHeader,
     pub body: CommandBody,
@@ -168,7 +173,7 @@ pub struct CommandSample {
 /// (or, when a run asks for them by id, at the start of that run).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.GainsSample.v2")]
+#[type_name("quadloop.GainsSample.v3")]
 pub struct GainsSample {
     /// Nonzero; a controller applies each id once.
     pub id: u64,
@@ -182,7 +187,7 @@ pub struct GainsSample {
 /// Asks a serving plant (`plant --serve`) to fly its scenario once more from the start.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.EpisodeSample.v2")]
+#[type_name("quadloop.EpisodeSample.v3")]
 pub struct EpisodeSample {
     /// Nonzero; echoed in the states of the run as `episode_id`.
     pub id: u64,
@@ -194,7 +199,7 @@ pub struct EpisodeSample {
 /// scored. Latest value, so workers that join late get it.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.JobSample.v2")]
+#[type_name("quadloop.JobSample.v3")]
 pub struct JobSample {
     pub job_id: u64,
     /// 0 attitude, 1 position.
@@ -211,7 +216,7 @@ pub struct JobSample {
 /// One candidate gain vector of a PSO iteration, for one worker.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.CandidateSample.v2")]
+#[type_name("quadloop.CandidateSample.v3")]
 pub struct CandidateSample {
     pub job_id: u64,
     /// PSO iteration the candidate belongs to.
@@ -228,7 +233,7 @@ pub struct CandidateSample {
 /// A worker's answer: the fitness of one candidate.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("quadloop.FitnessSample.v2")]
+#[type_name("quadloop.FitnessSample.v3")]
 pub struct FitnessSample {
     pub job_id: u64,
     pub batch: u64,

@@ -9,9 +9,19 @@ pub const SCHEMA: &str = "quadloop.summary.v2";
 /// Sample accounting of one topic: `received + lost = published`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct TopicCounts {
+    /// As the publisher counted them (from the first sample this reader saw).
     pub published: u64,
+    /// As this reader received them.
     pub received: u64,
+    /// The gaps in the samples' sequence numbers.
     pub lost: u64,
+}
+
+impl TopicCounts {
+    /// `published - received - lost`: 0 when the two sides agree.
+    pub fn unaccounted(&self) -> i64 {
+        self.published as i64 - self.received as i64 - self.lost as i64
+    }
 }
 
 /// ITAE with its two objectives spelled out.
@@ -77,6 +87,9 @@ pub struct Summary {
     pub published: u64,
     pub received: u64,
     pub lost: u64,
+    /// `published - received - lost` over both topics: 0 when the publishers' own counts agree
+    /// with what arrived and the gaps.
+    pub unaccounted: i64,
     pub state: TopicCounts,
     pub command: TopicCounts,
     /// Commands whose state the monitor did not see.

@@ -130,10 +130,11 @@ impl<'a> Pipeline<'a> {
         self.episodes.send(&EpisodeSample { id, gains_id: id })?;
 
         let mut tracker = Tracker::for_horizon(self.problem.scenario.duration_s);
-        // The run and tick of the newest state of this episode: a command is scored once its
-        // state has been seen, and dropped when it belongs to another run.
-        let mut last: Option<(u64, u64)> = None;
+        // The run, tick and seq of the newest state of this episode: a command is scored once
+        // its state has been seen, and dropped when it belongs to another run.
+        let mut last: Option<(u64, u64, u64)> = None;
         let mut held: Option<CommandSample> = None;
+        let mut last_command: Option<u64> = None;
         let mut ended = false;
         let deadline = rt::now_ns() + EPISODE_TIMEOUT_NS;
         loop {
@@ -143,7 +144,7 @@ impl<'a> Pipeline<'a> {
                     .take()
                     .map_or_else(|| self.commands.take(), |c| Ok(Some(c)))?
                 {
-                    let Some((run, tick)) = last else {
+                    let Some((run, tick, _)) = last else {
                         held = Some(c);
                         break;
                     };
@@ -153,6 +154,15 @@ impl<'a> Pipeline<'a> {
                     if c.header.state_tick > tick {
                         held = Some(c);
                         break;
+                    }
+                    if let Some(prev) = last_command.replace(c.header.seq)
+                        && c.header.seq != prev + 1
+                    {
+                        return Err(TunerError::Process(format!(
+                            "episode {id}: commands {}..{} lost on the bus; not scored",
+                            prev + 1,
+                            c.header.seq
+                        )));
                     }
                     if c.header.gains_id != id {
                         return Err(TunerError::Process(format!(
@@ -169,10 +179,21 @@ impl<'a> Pipeline<'a> {
                 }
                 match self.states.take()? {
                     Some(s) if s.header.episode_id != id => {}
-                    Some(s) if s.is_end_of_run() => ended = true,
                     Some(s) => {
-                        last = Some((s.header.run_id, s.header.tick));
-                        tracker.on_state(&s);
+                        // A gap is a lost state: scoring the rest would score another episode.
+                        let expected = last.map_or(0, |(_, _, seq)| seq + 1);
+                        if s.header.seq != expected {
+                            return Err(TunerError::Process(format!(
+                                "episode {id}: states {expected}..{} lost on the bus; not scored",
+                                s.header.seq
+                            )));
+                        }
+                        last = Some((s.header.run_id, s.header.tick, s.header.seq));
+                        if s.is_end_of_run() {
+                            ended = true;
+                        } else {
+                            tracker.on_state(&s);
+                        }
                     }
                     None => break,
                 }

@@ -282,7 +282,7 @@ pub fn run(
                 },
                 gains_id: live.id,
                 flags,
-                reserved: 0,
+                published: report.commands as u32,
             },
             body,
         })?;

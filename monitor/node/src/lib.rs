@@ -120,7 +120,7 @@ impl Watch {
             self.closed_missed_ticks += last.header.loop_figures.missed_ticks;
             self.states.new_run();
         }
-        let lost = self.states.see(h.seq);
+        let lost = self.states.see(h.seq, h.loop_figures.published);
         if lost > 0 {
             self.event(
                 h.sim_time_s,
@@ -195,7 +195,7 @@ impl Watch {
         }
         self.last_command_seq = Some(h.seq);
         self.controller_heap_allocations = h.heap_allocations;
-        let lost = self.commands.see(h.seq);
+        let lost = self.commands.see(h.seq, h.published);
         if lost > 0 {
             self.event(
                 t,
@@ -355,6 +355,7 @@ impl Watch {
             published: state.published + command.published,
             received: state.received + command.received,
             lost: state.lost + command.lost,
+            unaccounted: state.unaccounted() + command.unaccounted(),
             state,
             command,
             unpaired_commands: self.tracker.unpaired,

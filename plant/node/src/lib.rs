@@ -214,6 +214,8 @@ fn fly(
         }
 
         figures.heap_allocations = rt::allocations() - allocations_before;
+        // The run is at most a day: the count fits its 32 bits.
+        figures.published = report.published as u32;
         let stamp = rt::now_ns();
         let state = StateSample {
             header: StateHeader {
@@ -283,6 +285,7 @@ fn fly(
 
     report.loop_allocations = rt::allocations() - allocations_before;
     figures.heap_allocations = report.loop_allocations;
+    figures.published = report.published as u32;
     let end = StateSample {
         header: StateHeader {
             seq,

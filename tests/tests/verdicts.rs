@@ -1,0 +1,232 @@
+//! The verdicts a user judges by, end to end: a frozen plant is a loss of commands to the
+//! vehicle; losses are counted from the reader's gaps and agree with the publisher's own count;
+//! a second publisher on the loop's topics is refused; a flight that leaves the envelope, or
+//! whose failsafe flew unasked, exits non-zero naming why.
+
+use std::path::Path;
+use std::time::Duration;
+
+use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample};
+use quadloop_tests::{Processes, binary, launch, pids_with, stderr, summary, unique_domain};
+use supervisor::Signal;
+
+const LAUNCH_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Starts `launch` with `args` on `domain` into `out`, and returns once the plant's states reach
+/// `sim_time_s` (read off the bus by an observer of our own).
+fn launch_until(p: &mut Processes, domain: &str, out: &Path, args: &[&str], sim_time_s: f64) {
+    let mut all = vec!["--domain", domain, "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    p.spawn("launch", &mut launch(&all));
+    let d = Domain::new(domain).unwrap();
+    let deadline = rt::now_ns() + 60_000_000_000;
+    // The observer joins once the launch has taken the domain (its processes are on the bus).
+    let bus = loop {
+        assert!(rt::now_ns() < deadline, "the flight never started");
+        if bus::cleanup::alive_node_names(&d)
+            .unwrap()
+            .iter()
+            .any(|n| n == "plant")
+        {
+            break Bus::open(&d, "observer").unwrap();
+        }
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    };
+    let states = bus.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+    loop {
+        assert!(
+            rt::now_ns() < deadline,
+            "the flight never reached {sim_time_s} s"
+        );
+        if let Some(s) = states.take().unwrap()
+            && s.header.sim_time_s >= sim_time_s
+        {
+            return;
+        }
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+}
+
+/// The pid of `process` flying on `domain`.
+fn pid_of(process: &str, domain: &str) -> u32 {
+    let pids = pids_with(&["--domain", domain])
+        .into_iter()
+        .filter(|&pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim() == process)
+        })
+        .collect::<Vec<_>>();
+    assert_eq!(pids.len(), 1, "one {process} on {domain}: {pids:?}");
+    pids[0]
+}
+
+fn signal(pid: u32, s: Signal) {
+    rustix::process::kill_process(rustix::process::Pid::from_raw(pid as i32).unwrap(), s).unwrap();
+}
+
+#[test]
+fn a_frozen_plant_flies_its_missed_periods_on_the_failsafe_and_the_launch_says_so() {
+    let domain = unique_domain("frozenplant");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    launch_until(&mut p, &domain, &out, &["--duration", "6"], 2.0);
+    let plant = pid_of("plant", &domain);
+    signal(plant, Signal::STOP);
+    // The fault is a hold of one second (not a synchronisation): the plant is frozen that long.
+    std::thread::sleep(Duration::from_secs(1));
+    signal(plant, Signal::CONT);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    let s = summary(&out);
+    // The unasked failsafe makes the flight corrupted: exit code 7, reason named.
+    assert_eq!(o.status.code(), Some(7), "{}", stderr(&o));
+    assert_eq!(s["verdict"], "corrupted");
+    let kinds: Vec<&str> = s["reasons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["unexpected_failsafe"], "{}", s["reasons"]);
+    let events = s["events"].as_array().unwrap();
+    let stall = events
+        .iter()
+        .find(|e| e["kind"] == "plant_stalled")
+        .expect("a plant_stalled event");
+    // About 500 periods of a 1 s hold at 2 ms; the scheduler adds to a hold, never removes.
+    let ticks = stall["ticks"].as_u64().unwrap();
+    assert!((450..=1000).contains(&ticks), "stalled {ticks} ticks");
+    assert!(
+        events
+            .iter()
+            .any(|e| e["kind"] == "mode_change" && e["to"] == "failsafe"),
+        "the failsafe flew the stall: {events:?}"
+    );
+    // It flew the missed periods: the vehicle stayed near its path (34 m off before the fix).
+    let max_error = monitor::read_samples(&out.join("samples.csv"))
+        .unwrap()
+        .iter()
+        .map(|r| (r.e_x_m.powi(2) + r.e_y_m.powi(2) + r.e_z_m.powi(2)).sqrt())
+        .fold(0.0, f64::max);
+    assert!(max_error < 1.5, "max position error {max_error} m");
+}
+
+#[test]
+fn losses_are_the_readers_gaps_and_agree_with_the_publishers_own_count() {
+    let domain = unique_domain("realloss");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    launch_until(&mut p, &domain, &out, &["--duration", "10"], 1.0);
+    // The monitor's queues hold 2048 samples, 4.1 s of the loop: frozen for 5 s it loses some.
+    let monitor = pid_of("monitor", &domain);
+    signal(monitor, Signal::STOP);
+    std::thread::sleep(Duration::from_secs(5));
+    signal(monitor, Signal::CONT);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    let state = &s["state"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
+    let (published, received, lost) = (
+        n(&state["published"]),
+        n(&state["received"]),
+        n(&state["lost"]),
+    );
+    assert!(lost > 100, "the monitor lost {lost} states while frozen");
+    assert_eq!(published, received + lost, "{state}");
+    // A third source: the plant's own closing line.
+    let plant_log = std::fs::read_to_string(out.join("plant.log")).unwrap();
+    let said: u64 = plant_log
+        .split(" states published")
+        .next()
+        .and_then(|head| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count in {plant_log}"));
+    assert_eq!(published, said, "{plant_log}");
+    assert_eq!(s["unaccounted"], 0);
+}
+
+#[test]
+fn a_second_publisher_on_the_loops_topics_is_refused() {
+    let domain = unique_domain("secondpub");
+    let d = Domain::new(&domain).unwrap();
+    let mut p = Processes::default();
+    // A plant and a controller that wait for each other long enough to be forged against.
+    for name in ["plant", "controller"] {
+        p.spawn(
+            name,
+            std::process::Command::new(binary(name))
+                .args(["--domain", &domain, "--no-idle-states"])
+                .args(if name == "plant" {
+                    &["--ready-timeout", "30"][..]
+                } else {
+                    &[]
+                })
+                .stdin(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null()),
+        );
+    }
+    let forger = Bus::open(&d, "forger").unwrap();
+    // Forge only once the owners publish (before, the forger would be the owner).
+    let states = forger.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+    let commands = forger.polled_inbox::<CommandSample>(Depth::Latest).unwrap();
+    let deadline = rt::now_ns() + 30_000_000_000;
+    while states.publisher_count() < 1 || commands.publisher_count() < 1 {
+        assert!(
+            rt::now_ns() < deadline,
+            "plant and controller never published"
+        );
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    let refused = |r: Result<(), BusError>| match r {
+        Err(BusError::TopicTaken { publishers, .. }) => publishers == 1,
+        _ => false,
+    };
+    assert!(
+        refused(forger.outbox::<StateSample>().map(drop)),
+        "a second state publisher was admitted"
+    );
+    assert!(
+        refused(forger.outbox::<CommandSample>().map(drop)),
+        "a second command publisher was admitted"
+    );
+    assert_eq!(
+        (states.publisher_count(), commands.publisher_count()),
+        (1, 1)
+    );
+}
+
+#[test]
+fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
+    // The paper's printed ASTSMC gains diverge on the corrected model (docs/model.md).
+    let domain = unique_domain("envelope");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    p.spawn(
+        "launch",
+        &mut launch(&[
+            "--domain",
+            &domain,
+            "--gains",
+            "paper",
+            "--lockstep",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+    );
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    let s = summary(&out);
+    let first = &s["reasons"][0];
+    assert!(
+        first["kind"] == "left_envelope" || first["kind"] == "non_finite_state",
+        "{}",
+        s["reasons"]
+    );
+    let code = if first["kind"] == "left_envelope" {
+        6
+    } else {
+        5
+    };
+    assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
+}
