@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use controller::{ControllerKind, Gains};
+use flightlog::Record;
 use scenario::{BUILTIN_NAMES, Scenario};
 
 use crate::evaluate::{Evaluation, evaluate};
@@ -58,8 +59,14 @@ impl Comparison {
         report::comparison_markdown(&rows, &Paper::get())
     }
 
-    /// Writes `compare.md`, the per-scenario overlay plots and each episode's CSV into `dir`.
-    pub fn write(&self, dir: &Path, astsmc_gains_label: &str) -> Result<String, TunerError> {
+    /// Writes `compare.md`, the per-scenario overlay plots and each episode's flight log
+    /// (`.mcap` and/or `.csv`, as `record` says) into `dir`.
+    pub fn write(
+        &self,
+        dir: &Path,
+        astsmc_gains_label: &str,
+        record: Record,
+    ) -> Result<String, TunerError> {
         let mut figures = Vec::new();
         for (name, evals) in &self.runs {
             let labels: Vec<String> = evals
@@ -80,8 +87,7 @@ impl Comparison {
                 report::inputs_figure(&format!("{name}: control inputs"), &traces),
             ));
             for e in evals {
-                let csv = dir.join(format!("{}-{}.csv", e.controller, name));
-                e.trace.write_csv(&csv).map_err(TunerError::io(&csv))?;
+                crate::evaluate::write_log(e, dir, &format!("{}-{}", e.controller, name), record)?;
                 if let Some(f) =
                     report::adaptive_figure(&format!("{}: ASTSMC super-twisting", name), &e.trace)
                 {

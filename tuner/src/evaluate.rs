@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use controller::{ControllerKind, Gains};
+use flightlog::Record;
 use metrics::{ChannelStats, Itae};
 use scenario::Scenario;
 use serde::Serialize;
@@ -78,12 +79,47 @@ pub fn evaluate(scenario: &Scenario, gains: &Gains) -> Evaluation {
     }
 }
 
-/// Writes `<stem>.csv`, `<stem>-figures.json`, `<stem>-gains.toml` and the tracking, inputs and
+/// Writes the episode's flight log as `<stem>.mcap` and/or `<stem>.csv` (as `record` says).
+pub(crate) fn write_log(
+    e: &Evaluation,
+    dir: &Path,
+    stem: &str,
+    record: Record,
+) -> Result<Vec<PathBuf>, TunerError> {
+    let mut written = Vec::new();
+    if record.csv() {
+        let csv = dir.join(format!("{stem}.csv"));
+        e.trace.write_csv(&csv).map_err(TunerError::io(&csv))?;
+        written.push(csv);
+    }
+    if record.mcap() {
+        let mcap = dir.join(format!("{stem}.mcap"));
+        let controller = e.controller.to_string();
+        let metadata = [
+            ("source", "tuner"),
+            ("controller", controller.as_str()),
+            ("scenario", e.scenario.name.as_str()),
+        ];
+        flightlog::McapLog::write_trace(&mcap, &e.trace, e.scenario.dt_s, &metadata).map_err(
+            |err| TunerError::Io {
+                path: mcap.clone(),
+                source: std::io::Error::other(err),
+            },
+        )?;
+        written.push(mcap);
+    }
+    Ok(written)
+}
+
+/// Writes the flight log (`<stem>.mcap` and/or `<stem>.csv`), `<stem>-figures.json`, `<stem>-gains.toml` and the tracking, inputs and
 /// (ASTSMC) adaptive-gain plots into `dir`; returns the paths written.
-pub fn write_evaluation(e: &Evaluation, dir: &Path) -> Result<Vec<PathBuf>, TunerError> {
+pub fn write_evaluation(
+    e: &Evaluation,
+    dir: &Path,
+    record: Record,
+) -> Result<Vec<PathBuf>, TunerError> {
     let stem = format!("{}-{}", e.controller, e.scenario.name);
-    let csv = dir.join(format!("{stem}.csv"));
-    e.trace.write_csv(&csv).map_err(TunerError::io(&csv))?;
+    let mut written = write_log(e, dir, &stem, record)?;
     let json = dir.join(format!("{stem}-figures.json"));
     let text = serde_json::to_string_pretty(&e.figures()).expect("figures serialise");
     std::fs::write(&json, text).map_err(TunerError::io(&json))?;
@@ -105,7 +141,7 @@ pub fn write_evaluation(e: &Evaluation, dir: &Path) -> Result<Vec<PathBuf>, Tune
     if let Some(f) = report::adaptive_figure(&format!("{label}: super-twisting"), &e.trace) {
         figures.push((format!("{stem}-adaptive"), f));
     }
-    let mut written = vec![csv, json, gains];
+    written.extend([json, gains]);
     written.extend(report::write_figures(dir, &figures)?);
     Ok(written)
 }

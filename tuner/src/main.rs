@@ -38,6 +38,9 @@ enum Command {
         /// Output directory [default: runs/<timestamp>-evaluate/].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Flight log format: mcap (Foxglove, PlotJuggler), csv, or both.
+        #[arg(long, default_value = "mcap")]
+        record: flightlog::Record,
     },
     /// Tune the ASTSMC's sliding-surface gains with PSO (the paper's Sec. III-D, Tables I-V).
     Pso(PsoArgs),
@@ -60,6 +63,9 @@ enum Command {
         /// Output directory [default: runs/<timestamp>-compare/].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Flight log format: mcap (Foxglove, PlotJuggler), csv, or both.
+        #[arg(long, default_value = "mcap")]
+        record: flightlog::Record,
     },
 }
 
@@ -134,6 +140,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             scenario,
             gains,
             out,
+            record,
         } => {
             let scenario = Scenario::load(&scenario)?;
             let gains = Gains::load(controller, gains.as_deref())?;
@@ -144,7 +151,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             let e = evaluate::evaluate(&scenario, &gains);
             println!("{}: {}", e.label(), report::outcome_text(&e.result));
             print!("{}", report::episode_table(&e.result));
-            let written = evaluate::write_evaluation(&e, &dir)?;
+            let written = evaluate::write_evaluation(&e, &dir, record)?;
             println!("wrote {} files to {}", written.len(), dir.display());
         }
         Command::Pso(args) => pso(args)?,
@@ -155,7 +162,11 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             let evaluated = tuner::distributed::worker(&domain, id, &stop)?;
             eprintln!("worker-{id}: {evaluated} candidates evaluated");
         }
-        Command::Compare { astsmc_gains, out } => {
+        Command::Compare {
+            astsmc_gains,
+            out,
+            record,
+        } => {
             let gains = Gains::load(ControllerKind::Astsmc, Some(&astsmc_gains))?;
             let dir = output::run_dir(out.as_deref(), "compare").map_err(|e| TunerError::Io {
                 path: "runs".into(),
@@ -163,7 +174,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             })?;
             let comparison = compare::compare(&gains)?;
             print!("{}", comparison.table());
-            comparison.write(&dir, &format!("`{astsmc_gains}`"))?;
+            comparison.write(&dir, &format!("`{astsmc_gains}`"), record)?;
             println!("\nwrote {}", dir.join("compare.md").display());
         }
     }

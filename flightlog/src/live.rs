@@ -1,0 +1,4 @@
+//! placeholder
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LiveStats;
+pub struct LiveServer;
