@@ -31,13 +31,13 @@ pub struct McapStats {
 
 /// Maps the simulated time of possibly several runs onto one increasing log time.
 #[derive(Debug, Clone, Copy, Default)]
-struct LogClock {
+pub(crate) struct LogClock {
     base_ns: u64,
     last_ns: Option<u64>,
 }
 
 impl LogClock {
-    fn at(&mut self, sim_time_s: f64) -> u64 {
+    pub(crate) fn at(&mut self, sim_time_s: f64) -> u64 {
         let sim_ns = (sim_time_s.max(0.0) * 1e9).round() as u64;
         let mut t = self.base_ns + sim_ns;
         if let Some(last) = self.last_ns

@@ -13,6 +13,8 @@ pub enum MonitorError {
     },
     #[error(transparent)]
     Plot(#[from] plots::PlotError),
+    #[error(transparent)]
+    FlightLog(#[from] flightlog::FlightLogError),
 }
 
 /// Maps an I/O error on `path` to a [`MonitorError`].

@@ -25,6 +25,21 @@ pub enum EventKind {
     TrackingRecovered { after_s: f64, error_m: f64 },
 }
 
+impl EventKind {
+    /// The `kind` of the event's JSON.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::Gap { .. } => "gap",
+            EventKind::ModeChange { .. } => "mode_change",
+            EventKind::PlantRun { .. } => "plant_run",
+            EventKind::ControllerRun => "controller_run",
+            EventKind::ProcessDied { .. } => "process_died",
+            EventKind::ProcessBack { .. } => "process_back",
+            EventKind::TrackingRecovered { .. } => "tracking_recovered",
+        }
+    }
+}
+
 /// One event: when (monitor wall clock since it started, and simulated time) and what.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Event {

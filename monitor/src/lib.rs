@@ -5,7 +5,8 @@
 //! - [`SequenceAccount`]: published, received and lost samples of a topic, from their `seq`.
 //! - [`Tracker`]: pairs each state with the command that answered it and keeps the tracking
 //!   error, ITAE and control statistics with the same code as the offline runner.
-//! - [`Recorder`]: writes `samples.csv` from its own thread, flushing at least every 100 ms.
+//! - [`Recorder`]: writes `flight.mcap` and/or `samples.csv` (flushed at least every 100 ms) and
+//!   feeds the live Foxglove view, from its own thread.
 //! - [`Summary`]: the schema of `summary.json` (`docs/pipeline.md`).
 //! - [`report`]: `summary.json`, `summary.txt`, `latency.hgrm` and the plots of a finished run.
 //!
@@ -23,8 +24,8 @@ mod tracker;
 pub use accounting::SequenceAccount;
 pub use error::{MonitorError, io_error};
 pub use histogram::{Histograms, LatencyHistogram, Percentiles};
-pub use recorder::{Recorder, Row};
-pub use summary::{SCHEMA, Summary, TopicCounts};
+pub use recorder::{RecordTo, Recorded, Recorder, Row};
+pub use summary::{LiveSummary, SCHEMA, Summary, TopicCounts};
 pub use tracker::{Pair, Tracker};
 
 /// How late the plant published a state after its period's deadline (0 in lockstep).

@@ -8,11 +8,37 @@ use plots::{Axis, Figure, LineStyle, Panel, Series};
 
 use crate::{Histograms, LatencyHistogram, MonitorError, Percentiles, Summary, io_error};
 
-/// Writes `summary.json`, `summary.txt`, the `.hgrm` files and the plots.
+/// The columns the time plots need, in this order (`samples.csv`'s names).
+pub const PLOT_COLUMNS: [&str; 9] = [
+    "t_s",
+    "period_ns",
+    "wake_latency_ns",
+    "x_m",
+    "y_m",
+    "z_m",
+    "x_ref_m",
+    "y_ref_m",
+    "z_ref_m",
+];
+
+/// Writes `summary.json`, `summary.txt`, the `.hgrm` files and the plots, with the time plots'
+/// columns read from `dir/samples.csv`.
 pub fn write_all(
     dir: &Path,
     summary: &Summary,
     histograms: &Histograms,
+) -> Result<(), MonitorError> {
+    let csv = dir.join("samples.csv");
+    let columns = read_columns(&csv, &PLOT_COLUMNS).map_err(io_error(&csv))?;
+    write_all_with(dir, summary, histograms, &columns)
+}
+
+/// [`write_all`] with the time plots' columns ([`PLOT_COLUMNS`]) given.
+pub fn write_all_with(
+    dir: &Path,
+    summary: &Summary,
+    histograms: &Histograms,
+    columns: &[Vec<f64>],
 ) -> Result<(), MonitorError> {
     let json = dir.join("summary.json");
     std::fs::write(
@@ -36,7 +62,7 @@ pub fn write_all(
             .and_then(|()| w.flush())
             .map_err(io_error(&path))?;
     }
-    write_plots(dir, histograms)
+    write_plots(dir, histograms, columns)
 }
 
 /// The table the launch script prints at the end of a flight.
@@ -116,7 +142,7 @@ pub fn percentile_ticks() -> Vec<(f64, String)> {
         .collect()
 }
 
-fn write_plots(dir: &Path, h: &Histograms) -> Result<(), MonitorError> {
+fn write_plots(dir: &Path, h: &Histograms, columns: &[Vec<f64>]) -> Result<(), MonitorError> {
     let series: Vec<Series> = [
         curve("round trip", &h.latency, 1),
         curve("period jitter", &h.period_jitter, 2),
@@ -136,22 +162,6 @@ fn write_plots(dir: &Path, h: &Histograms) -> Result<(), MonitorError> {
     figure.panel_size = (960, 540);
     plots::render(&figure, &dir.join("latency-percentiles"))?;
 
-    let csv = dir.join("samples.csv");
-    let columns = read_columns(
-        &csv,
-        &[
-            "t_s",
-            "period_ns",
-            "wake_latency_ns",
-            "x_m",
-            "y_m",
-            "z_m",
-            "x_ref_m",
-            "y_ref_m",
-            "z_ref_m",
-        ],
-    )
-    .map_err(io_error(&csv))?;
     let t = &columns[0];
     let pick = |c: usize, scale: f64, offset: f64| -> Vec<(f64, f64)> {
         t.iter()

@@ -1,3 +1,4 @@
+use std::collections::BTreeMap;
 use metrics::{ChannelStats, Itae};
 use serde::{Deserialize, Serialize};
 
@@ -92,4 +93,20 @@ pub struct Summary {
     pub csv_rows: u64,
     /// Rows not written because the disk fell behind (should be 0).
     pub csv_rows_dropped: u64,
+    /// `flight.mcap`'s messages per channel (empty without it).
+    #[serde(default)]
+    pub mcap_messages: BTreeMap<String, u64>,
+    #[serde(default)]
+    pub mcap_bytes: u64,
+    /// The live view's viewers, messages queued for them, and messages a slow viewer lost.
+    #[serde(default)]
+    pub live: LiveSummary,
+}
+
+/// What `--foxglove` served.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct LiveSummary {
+    pub viewers: u64,
+    pub sent: u64,
+    pub dropped: u64,
 }

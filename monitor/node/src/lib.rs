@@ -10,9 +10,10 @@ use bus::payload::{loop_flags, state_flags};
 use bus::{Bus, CommandSample, Depth, Domain, StateSample, Watcher};
 
 use monitor::events::{Event, EventKind, mode_name};
+use flightlog::{LiveServer, Record};
 use monitor::{
-    Histograms, MonitorError, Recorder, SCHEMA, SequenceAccount, Summary, Tracker, io_error,
-    report, wake_latency_ns,
+    Histograms, LiveSummary, MonitorError, RecordTo, Recorded, Recorder, SCHEMA, SequenceAccount,
+    Summary, Tracker, io_error, report, wake_latency_ns,
 };
 
 /// The monitor drains both topics on its own schedule instead of waking with every sample (its
@@ -29,6 +30,10 @@ pub struct MonitorConfig {
     pub out_dir: PathBuf,
     /// Print a one-line status this often (None: never).
     pub status_every: Option<Duration>,
+    /// `flight.mcap`, `samples.csv`, or both.
+    pub record: Record,
+    /// Serve the live view (Foxglove's WebSocket protocol) on this `host:port`.
+    pub foxglove: Option<String>,
 }
 
 /// What the receive loop has seen so far.
@@ -238,6 +243,7 @@ impl Watch {
         &self,
         domain: &Domain,
         ended_by: &str,
+        recorded: &Recorded,
         csv_rows: u64,
         csv_rows_dropped: u64,
     ) -> Summary {
@@ -288,6 +294,18 @@ impl Watch {
             events: self.events.clone(),
             csv_rows,
             csv_rows_dropped,
+            mcap_messages: recorded
+                .mcap
+                .iter()
+                .flat_map(|m| &m.messages)
+                .map(|(t, n)| (t.to_string(), *n))
+                .collect(),
+            mcap_bytes: recorded.mcap.as_ref().map_or(0, |m| m.bytes),
+            live: recorded.live.map_or_else(LiveSummary::default, |l| LiveSummary {
+                viewers: l.viewers,
+                sent: l.sent,
+                dropped: l.dropped,
+            }),
         }
     }
 
@@ -323,7 +341,10 @@ pub struct Finished {
 /// The directory a monitor writes to: `out`, or, when a monitor before it (killed and restarted)
 /// left files there, a new `out/attach-<n>/`, so that no file set is overwritten.
 fn file_set(out: &Path) -> PathBuf {
-    if !out.join("samples.csv").exists() {
+    if !["samples.csv", "flight.mcap", "summary.json"]
+        .iter()
+        .any(|f| out.join(f).exists())
+    {
         return out.to_path_buf();
     }
     (2..)
@@ -333,8 +354,9 @@ fn file_set(out: &Path) -> PathBuf {
 }
 
 /// Watches `config.domain` until the plant's END_OF_RUN or `stop`, then writes `summary.json`,
-/// `summary.txt`, `latency.hgrm` (and the other `.hgrm` files), `samples.csv` and the plots
-/// into `config.out_dir` (or a new file set under it, see [`file_set`]).
+/// `summary.txt`, `latency.hgrm` (and the other `.hgrm` files), `flight.mcap` and/or
+/// `samples.csv` (`config.record`) and the plots into `config.out_dir` (or a new file set under
+/// it, see [`file_set`]); with `config.foxglove`, serves the flight live meanwhile.
 pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, MonitorError> {
     let dir = file_set(&config.out_dir);
     std::fs::create_dir_all(&dir).map_err(io_error(&dir))?;
@@ -345,7 +367,24 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     let commands = bus.polled_inbox::<CommandSample>(Depth::Every)?;
     let states = bus.polled_inbox::<StateSample>(Depth::Every)?;
     let csv = dir.join("samples.csv");
-    let mut recorder = Recorder::create(&csv).map_err(io_error(&csv))?;
+    let live = match &config.foxglove {
+        Some(addr) => {
+            let server = LiveServer::start(addr)?;
+            eprintln!("monitor: live view on ws://{}", server.addr());
+            Some(server)
+        }
+        None => None,
+    };
+    let mut recorder = Recorder::start(RecordTo {
+        csv: config.record.csv().then(|| csv.clone()),
+        mcap: config.record.mcap().then(|| dir.join("flight.mcap")),
+        metadata: vec![
+            ("source".into(), "monitor".into()),
+            ("domain".into(), config.domain.name().into()),
+        ],
+        live,
+    })?;
+    let mut events_recorded = 0;
     let mut watch = Watch {
         started_ns: rt::now_ns(),
         events: Vec::with_capacity(1024),
@@ -389,6 +428,10 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
             }
         }
         watch.look_at(&watcher);
+        for e in &watch.events[events_recorded..] {
+            recorder.event(e);
+        }
+        events_recorded = watch.events.len();
         if watch.ended {
             let stopped = watch
                 .last_state
@@ -407,9 +450,13 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
         }
     };
 
+    for e in &watch.events[events_recorded..] {
+        recorder.event(e);
+    }
     let dropped = recorder.dropped;
-    let rows = recorder.finish().map_err(io_error(&csv))?;
-    let summary = watch.summary(&config.domain, ended_by, rows, dropped);
-    report::write_all(&dir, &summary, &watch.histograms)?;
+    let recorded = recorder.finish()?;
+    let csv_rows = if config.record.csv() { recorded.rows } else { 0 };
+    let summary = watch.summary(&config.domain, ended_by, &recorded, csv_rows, dropped);
+    report::write_all_with(&dir, &summary, &watch.histograms, &recorded.plot_columns)?;
     Ok(Finished { summary, dir })
 }

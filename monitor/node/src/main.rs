@@ -22,6 +22,12 @@ struct Cli {
     /// Seconds between status lines; 0 for none.
     #[arg(long, default_value_t = 1.0)]
     status_every: f64,
+    /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both.
+    #[arg(long, default_value = "mcap")]
+    record: flightlog::Record,
+    /// Serve the flight live over Foxglove's WebSocket protocol on ADDR (host:port).
+    #[arg(long, num_args = 0..=1, default_missing_value = flightlog::DEFAULT_LIVE_ADDR, value_name = "ADDR")]
+    foxglove: Option<String>,
     /// Do not watch: remove what dead processes of the domain left in shared memory, report
     /// what remains (exit code 1 if anything does), and exit.
     #[arg(long)]
@@ -58,6 +64,8 @@ fn main() -> ExitCode {
         domain,
         out_dir,
         status_every: (cli.status_every > 0.0).then(|| Duration::from_secs_f64(cli.status_every)),
+        record: cli.record,
+        foxglove: cli.foxglove,
     };
     match node::run(&config, &stop) {
         Ok(finished) => {
