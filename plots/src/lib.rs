@@ -3,6 +3,8 @@
 //!
 //! Text is rendered with the system's fonts through fontconfig (Debian's `fonts-dejavu-core`).
 
+mod text;
+
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
@@ -125,7 +127,7 @@ pub fn render(figure: &Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
     draw(
-        BitMapBackend::new(&png, size).into_drawing_area(),
+        text::Unclipped(BitMapBackend::new(&png, size)).into_drawing_area(),
         figure,
         &png,
     )?;
