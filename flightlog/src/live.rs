@@ -18,9 +18,9 @@ use tungstenite::handshake::server::{Request, Response};
 use tungstenite::{Message, WebSocket};
 
 use crate::FlightLogError;
+use crate::Frame;
 use crate::mcap_log::{LogClock, POSE_EVERY_TICKS};
 use crate::schema::{Channel, Encoder};
-use crate::Frame;
 
 /// The protocol a viewer must ask for.
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
@@ -107,14 +107,22 @@ impl LiveServer {
     /// `log_time_ns` (the MCAP file's, or the server's own from the simulated time).
     pub fn publish(&mut self, frame: &Frame, log_time_ns: Option<u64>) {
         let log_time = log_time_ns.unwrap_or_else(|| self.clock.at(frame.sim_time_s));
-        let viewers = self.shared.viewers.lock().expect("no viewer thread holds it");
+        let viewers = self
+            .shared
+            .viewers
+            .lock()
+            .expect("no viewer thread holds it");
         if viewers.is_empty() {
             return;
         }
         let (sent, dropped) = (&mut self.sent, &mut self.dropped);
-        let with_pose = frame.tick % POSE_EVERY_TICKS == 0;
-        self.encoder
-            .encode(frame, log_time, with_pose, &mut self.buf, |channel, bytes| {
+        let with_pose = frame.tick.is_multiple_of(POSE_EVERY_TICKS);
+        self.encoder.encode(
+            frame,
+            log_time,
+            with_pose,
+            &mut self.buf,
+            |channel, bytes| {
                 for v in viewers.iter() {
                     let Some(id) = v.subscriptions.lock().expect("short hold")[channel as usize]
                     else {
@@ -131,7 +139,8 @@ impl LiveServer {
                         Err(TrySendError::Disconnected(_)) => {}
                     }
                 }
-            });
+            },
+        );
     }
 
     /// Closes every viewer and the listener; returns what was served.
@@ -182,7 +191,10 @@ fn accept(listener: TcpListener, shared: &Arc<Shared>) {
 
 /// Answers the handshake with the subprotocol when the viewer asks for it.
 #[allow(clippy::result_large_err)] // tungstenite's callback signature
-fn agree(request: &Request, mut response: Response) -> Result<Response, tungstenite::handshake::server::ErrorResponse> {
+fn agree(
+    request: &Request,
+    mut response: Response,
+) -> Result<Response, tungstenite::handshake::server::ErrorResponse> {
     let asks = request
         .headers()
         .get_all("Sec-WebSocket-Protocol")
@@ -205,7 +217,9 @@ fn serve(
     queue: &Receiver<Vec<u8>>,
 ) {
     if stream.set_nonblocking(false).is_err()
-        || stream.set_read_timeout(Some(Duration::from_secs(2))).is_err()
+        || stream
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .is_err()
     {
         return;
     }
@@ -310,7 +324,11 @@ fn base64(data: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(data.len().div_ceil(3) * 4);
     for chunk in data.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = u32::from(b[0]) << 16 | u32::from(b[1]) << 8 | u32::from(b[2]);
         for i in 0..4 {
             if i <= chunk.len() {

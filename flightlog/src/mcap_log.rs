@@ -132,7 +132,7 @@ impl McapLog {
     /// Writes the messages of one period; returns its log time.
     pub fn write(&mut self, frame: &Frame) -> Result<u64, FlightLogError> {
         let log_time = self.clock.at(frame.sim_time_s);
-        let with_pose = frame.tick % POSE_EVERY_TICKS == 0;
+        let with_pose = frame.tick.is_multiple_of(POSE_EVERY_TICKS);
         let (writer, ids, counts) = (&mut self.writer, &self.ids, &mut self.counts);
         let mut result = Ok(());
         self.encoder.encode(

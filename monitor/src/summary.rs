@@ -1,6 +1,6 @@
-use std::collections::BTreeMap;
 use metrics::{ChannelStats, Itae};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 use crate::Percentiles;
 

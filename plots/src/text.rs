@@ -26,10 +26,12 @@ use plotters_backend::{
 /// A backend whose text keeps the ink left of each glyph's origin.
 pub struct Unclipped<DB>(pub DB);
 
+/// The bytes of each (family, style) font, or None where fontconfig has none.
+type FontFiles = HashMap<(String, String), Option<Arc<Vec<u8>>>>;
+
 /// Fonts by (family, style), loaded once (font-kit's `Font` is not `Sync`: kept as bytes).
 fn font(family: &str, style: FontStyle) -> Option<Font> {
-    static FONTS: OnceLock<Mutex<HashMap<(String, String), Option<Arc<Vec<u8>>>>>> =
-        OnceLock::new();
+    static FONTS: OnceLock<Mutex<FontFiles>> = OnceLock::new();
     let mut fonts = FONTS.get_or_init(Default::default).lock().ok()?;
     let bytes = fonts
         .entry((family.to_string(), style.as_str().to_string()))

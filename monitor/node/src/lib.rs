@@ -9,8 +9,8 @@ use bus::payload::mode;
 use bus::payload::{loop_flags, state_flags};
 use bus::{Bus, CommandSample, Depth, Domain, StateSample, Watcher};
 
-use monitor::events::{Event, EventKind, mode_name};
 use flightlog::{LiveServer, Record};
+use monitor::events::{Event, EventKind, mode_name};
 use monitor::{
     Histograms, LiveSummary, MonitorError, RecordTo, Recorded, Recorder, SCHEMA, SequenceAccount,
     Summary, Tracker, io_error, report, wake_latency_ns,
@@ -301,11 +301,13 @@ impl Watch {
                 .map(|(t, n)| (t.to_string(), *n))
                 .collect(),
             mcap_bytes: recorded.mcap.as_ref().map_or(0, |m| m.bytes),
-            live: recorded.live.map_or_else(LiveSummary::default, |l| LiveSummary {
-                viewers: l.viewers,
-                sent: l.sent,
-                dropped: l.dropped,
-            }),
+            live: recorded
+                .live
+                .map_or_else(LiveSummary::default, |l| LiveSummary {
+                    viewers: l.viewers,
+                    sent: l.sent,
+                    dropped: l.dropped,
+                }),
         }
     }
 
@@ -455,7 +457,11 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     }
     let dropped = recorder.dropped;
     let recorded = recorder.finish()?;
-    let csv_rows = if config.record.csv() { recorded.rows } else { 0 };
+    let csv_rows = if config.record.csv() {
+        recorded.rows
+    } else {
+        0
+    };
     let summary = watch.summary(&config.domain, ended_by, &recorded, csv_rows, dropped);
     report::write_all_with(&dir, &summary, &watch.histograms, &recorded.plot_columns)?;
     Ok(Finished { summary, dir })
