@@ -67,6 +67,12 @@ struct LaunchArgs {
     /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
     #[arg(long)]
     max_miss_rate: Option<f64>,
+    /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both.
+    #[arg(long, default_value = "mcap", value_parser = ["mcap", "csv", "both"])]
+    record: String,
+    /// Serve the flight live over Foxglove's WebSocket protocol on ADDR (host:port).
+    #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "ADDR")]
+    foxglove: Option<String>,
     /// How long the plant waits for each command, µs.
     #[arg(long, default_value = "1000")]
     command_budget_us: String,
@@ -173,6 +179,13 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         plant.extend(["--cpu".to_string(), "0".into()]);
         controller.extend(["--cpu".to_string(), "1".into()]);
     }
+    let mut monitor = vec!["--record".to_string(), a.record];
+    if let Some(r) = a.max_miss_rate {
+        monitor.extend(["--max-miss-rate".to_string(), r.to_string()]);
+    }
+    if let Some(addr) = a.foxglove {
+        monitor.extend(["--foxglove".to_string(), addr]);
+    }
     Ok(LaunchConfig {
         domain,
         bin_dir,
@@ -180,9 +193,6 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         latest_link_in,
         plant_args: plant,
         controller_args: controller,
-        monitor_args: a
-            .max_miss_rate
-            .map(|r| vec!["--max-miss-rate".to_string(), r.to_string()])
-            .unwrap_or_default(),
+        monitor_args: monitor,
     })
 }

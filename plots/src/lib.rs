@@ -5,6 +5,7 @@
 //! Text is rendered with the system's fonts through fontconfig (Debian's `fonts-dejavu-core`).
 
 mod table;
+mod text;
 
 pub use table::{Align, Table};
 
@@ -130,7 +131,7 @@ pub fn render(figure: &Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
     draw(
-        BitMapBackend::new(&png, size).into_drawing_area(),
+        text::Unclipped(BitMapBackend::new(&png, size)).into_drawing_area(),
         figure,
         &png,
     )?;

@@ -165,11 +165,13 @@ impl Processes {
     }
 }
 
-/// `scripts/launch.sh` with `args`, output captured, using this test's binaries.
+/// `scripts/launch.sh` with `args`, output captured, using this test's binaries. The flight is
+/// recorded both ways (`--record both`): the tests read `samples.csv`.
 pub fn launch(args: &[&str]) -> Command {
     let mut c = Command::new(workspace().join("scripts/launch.sh"));
     let bin_dir = binary("plant").parent().expect("a directory").to_path_buf();
-    c.args(args)
+    c.args(["--record", "both"])
+        .args(args)
         .env("QUADLOOP_BIN_DIR", bin_dir)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())

@@ -27,6 +27,8 @@ fn evaluate_writes_csv_plots_and_figures() {
             "astsmc",
             "--scenario",
             "mass",
+            "--record",
+            "both",
             "--out",
             out.to_str().unwrap(),
         ],
@@ -73,7 +75,9 @@ fn evaluate_defaults_to_a_timestamped_run_directory() {
     let o = tuner(&["evaluate", "--controller", "pid"], dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let latest = dir.path().join("runs/latest");
-    assert!(latest.join("pid-nominal.csv").exists());
+    // MCAP is the default flight log; the CSV only when asked for.
+    assert!(latest.join("pid-nominal.mcap").exists());
+    assert!(!latest.join("pid-nominal.csv").exists());
     assert!(latest.join("pid-nominal-tracking.png").exists());
     assert!(
         !latest.join("pid-nominal-adaptive.png").exists(),

@@ -29,6 +29,12 @@ struct Cli {
     /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
     #[arg(long)]
     max_miss_rate: Option<f64>,
+    /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both.
+    #[arg(long, default_value = "mcap")]
+    record: flightlog::Record,
+    /// Serve the flight live over Foxglove's WebSocket protocol on ADDR (host:port).
+    #[arg(long, num_args = 0..=1, default_missing_value = flightlog::DEFAULT_LIVE_ADDR, value_name = "ADDR")]
+    foxglove: Option<String>,
     /// Do not watch: remove what dead processes of the domain left in shared memory, report
     /// what remains (exit code 1 if anything does), and exit.
     #[arg(long)]
@@ -73,6 +79,8 @@ fn main() -> ExitCode {
         domain,
         out_dir,
         status_every: (cli.status_every > 0.0).then(|| Duration::from_secs_f64(cli.status_every)),
+        record: cli.record,
+        foxglove: cli.foxglove,
     };
     match node::run(&config, &stop) {
         Ok(finished) => {

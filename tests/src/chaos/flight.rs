@@ -53,6 +53,8 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
                 "--status-every",
                 "0",
                 "--expect-faults",
+                "--record",
+                "both",
             ]),
             child: None,
         },
