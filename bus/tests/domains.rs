@@ -104,7 +104,8 @@ impl Drop for Domains {
 }
 
 /// Run by the tests as a child process: opens node `$QL_TEST_CHILD_NODE` on
-/// `$QL_TEST_CHILD_DOMAIN` with the state topic, says so, and keeps it until stdin closes (the
+/// `$QL_TEST_CHILD_DOMAIN` with the gains topic (the state topic admits one publisher, which a
+/// test's own flight may hold), says so, and keeps it until stdin closes (the
 /// parent is gone) or it is killed.
 #[test]
 #[ignore = "a child process of the other tests"]
@@ -113,7 +114,7 @@ fn child_node() {
         return;
     };
     let bus = Bus::open(&Domain::new(&domain).unwrap(), &name).unwrap();
-    let _outbox = bus.outbox::<StateSample>().unwrap();
+    let _outbox = bus.outbox::<bus::payload::GainsSample>().unwrap();
     println!("\n{READY}");
     let _ = std::io::stdin().lines().count();
 }
