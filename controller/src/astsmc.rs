@@ -1,6 +1,7 @@
 //! The paper's adaptive super-twisting sliding mode controller (Sec. III), position and attitude.
 
 use nalgebra::Vector3;
+use plant::Mixer;
 use scenario::VehicleParams;
 
 use crate::gains::AstsmcGains;
@@ -24,6 +25,11 @@ pub struct Astsmc {
     position: [AdaptiveSuperTwisting; 3],
     attitude: [AdaptiveSuperTwisting; 3],
     max_tilt_tan: f64,
+    /// The nominal vehicle's rotors: whether a command can be given as computed.
+    mixer: Mixer,
+    anti_windup: bool,
+    /// Control periods whose command the nominal rotors could not give.
+    saturated_periods: u64,
 }
 
 impl Astsmc {
@@ -36,8 +42,25 @@ impl Astsmc {
             attitude: [0, 1, 2].map(|i| st(&gains.attitude, i)),
             model: NominalModel::new(vehicle),
             max_tilt_tan: gains.limits.max_tilt_tan(),
+            mixer: Mixer::new(vehicle),
+            anti_windup: true,
+            saturated_periods: 0,
             gains,
         }
+    }
+
+    /// Turns the conditional integration off (`false`): the super-twisting integrators and
+    /// adaptive gains then advance every period, saturated or not, as before it was added. For
+    /// comparisons; the controller has it on.
+    pub fn with_anti_windup(mut self, on: bool) -> Astsmc {
+        self.anti_windup = on;
+        self
+    }
+
+    /// Control periods so far whose command the nominal vehicle's rotors could not give, and
+    /// during which the integrators held (with the anti-windup on).
+    pub fn saturated_periods(&self) -> u64 {
+        self.saturated_periods
     }
 
     pub fn gains(&self) -> &AstsmcGains {
@@ -61,7 +84,7 @@ impl Controller for Astsmc {
         let mut accel = Vector3::zeros();
         for i in 0..3 {
             let sigma = pg.lambda[i] * e[i] + pg.c[i] * e_dot[i];
-            let u = self.position[i].update(sigma, dt);
+            let u = self.position[i].output(sigma);
             accel[i] = r.acceleration_m_s2[i] + (pg.lambda[i] * e_dot[i] - u) / pg.c[i];
             telemetry.sigma[i] = sigma;
         }
@@ -78,7 +101,7 @@ impl Controller for Astsmc {
         for i in 0..3 {
             let (err, err_dot) = (-eps[i], -eps_dot[i]);
             let sigma = ag.lambda[i] * err + ag.c[i] * err_dot;
-            let u = self.attitude[i].update(sigma, dt);
+            let u = self.attitude[i].output(sigma);
             // σ̇ = λ ė + c ë = u.
             eps_ddot[i] = -(u - ag.lambda[i] * err_dot) / ag.c[i];
             telemetry.sigma[3 + i] = sigma;
@@ -88,6 +111,19 @@ impl Controller for Astsmc {
         let rhs = 2.0 * eps_ddot - (w * eta_dot + eps_dot.cross(&w));
         let angular_accel = g_inverse_times(eta, &eps, &rhs);
         let torque = m.torque_for(&angular_accel, &w, &s.rotor_speed_rad_s);
+        let wrench = plant::Wrench::new(thrust, torque);
+
+        // Conditional integration: while the nominal rotors cannot give this wrench (the plant's
+        // allocation then gives up some of it), v and α hold, so they do not wind up on an error
+        // the motors cannot correct and the return from saturation has no overshoot to unwind.
+        let saturated = !self.mixer.is_feasible(&wrench);
+        self.saturated_periods += u64::from(saturated);
+        if !(saturated && self.anti_windup) {
+            for i in 0..3 {
+                self.position[i].advance(telemetry.sigma[i], dt);
+                self.attitude[i].advance(telemetry.sigma[3 + i], dt);
+            }
+        }
 
         for i in 0..3 {
             telemetry.alpha[i] = self.position[i].alpha();
@@ -96,7 +132,7 @@ impl Controller for Astsmc {
             telemetry.beta[3 + i] = self.attitude[i].beta();
         }
         ControlOutput {
-            wrench: plant::Wrench::new(thrust, torque),
+            wrench,
             attitude_setpoint: setpoint,
             telemetry: Some(telemetry),
         }
@@ -109,6 +145,7 @@ impl Controller for Astsmc {
         self.attitude
             .iter_mut()
             .for_each(AdaptiveSuperTwisting::reset);
+        self.saturated_periods = 0;
     }
 }
 

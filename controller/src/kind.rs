@@ -71,6 +71,16 @@ impl AnyController {
         }
     }
 
+    /// With the conditional integration of the integrators on (the default) or off, for
+    /// comparisons with the controllers before it was added. The BSMC has no integrator.
+    pub fn with_anti_windup(self, on: bool) -> AnyController {
+        match self {
+            AnyController::Astsmc(c) => AnyController::Astsmc(c.with_anti_windup(on)),
+            AnyController::Pid(c) => AnyController::Pid(c.with_anti_windup(on)),
+            AnyController::Bsmc(c) => AnyController::Bsmc(c),
+        }
+    }
+
     pub fn kind(&self) -> ControllerKind {
         match self {
             AnyController::Astsmc(_) => ControllerKind::Astsmc,

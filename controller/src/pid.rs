@@ -5,7 +5,7 @@ use scenario::VehicleParams;
 
 use crate::gains::PidGains;
 use crate::model::NominalModel;
-use plant::attitude;
+use plant::{Mixer, attitude};
 
 use crate::{ControlInput, ControlOutput, Controller, thrust_and_attitude};
 
@@ -18,6 +18,9 @@ pub struct Pid {
     model: NominalModel,
     integral: Vector3<f64>,
     max_tilt_tan: f64,
+    /// The nominal vehicle's rotors: whether a command can be given as computed.
+    mixer: Mixer,
+    anti_windup: bool,
 }
 
 impl Pid {
@@ -27,7 +30,16 @@ impl Pid {
             gains,
             model: NominalModel::new(vehicle),
             integral: Vector3::zeros(),
+            mixer: Mixer::new(vehicle),
+            anti_windup: true,
         }
+    }
+
+    /// Turns the conditional integration off (`false`): the integral then advances every
+    /// period, saturated or not (it is still clamped to `integral_limit_m_s`). For comparisons.
+    pub fn with_anti_windup(mut self, on: bool) -> Pid {
+        self.anti_windup = on;
+        self
     }
 }
 
@@ -38,6 +50,7 @@ impl Controller for Pid {
         let e = r.position_m - s.position_m;
         let e_dot = r.velocity_m_s - s.velocity_m_s;
         let limit = Vector3::from(g.position.integral_limit_m_s);
+        let held = self.integral;
         self.integral = (self.integral + e * dt).zip_map(&limit, |v, l| v.clamp(-l, l));
         let accel = r.acceleration_m_s2
             + Vector3::from(g.position.kp).component_mul(&e)
@@ -53,8 +66,14 @@ impl Controller for Pid {
         let angular_accel = Vector3::from(g.attitude.kp).component_mul(&angle_error)
             - Vector3::from(g.attitude.kd).component_mul(&s.body_rate_rad_s);
         let torque = self.model.inertia.component_mul(&angular_accel);
+        let wrench = plant::Wrench::new(thrust, torque);
+        // Conditional integration: the period's integral step is taken back while the nominal
+        // rotors cannot give the command, so the integral does not wind up during saturation.
+        if self.anti_windup && !self.mixer.is_feasible(&wrench) {
+            self.integral = held;
+        }
         ControlOutput {
-            wrench: plant::Wrench::new(thrust, torque),
+            wrench,
             attitude_setpoint: setpoint,
             telemetry: None,
         }

@@ -114,11 +114,24 @@ impl AdaptiveSuperTwisting {
     /// controller would).
     #[inline]
     pub fn update(&mut self, sigma: f64, dt_s: f64) -> f64 {
-        let s = sign(sigma);
-        let u = -self.alpha * sigma.abs().sqrt() * s + self.v;
-        self.v -= self.beta() * s * dt_s;
-        self.alpha = (self.alpha + self.law.alpha_rate(self.alpha, sigma) * dt_s).max(0.0);
+        let u = self.output(sigma);
+        self.advance(sigma, dt_s);
         u
+    }
+
+    /// `u = -α √|σ| sign σ + v` for surface `sigma`, leaving the state as it is.
+    #[inline]
+    pub fn output(&self, sigma: f64) -> f64 {
+        -self.alpha * sigma.abs().sqrt() * sign(sigma) + self.v
+    }
+
+    /// Advances `v` and `α` by `dt_s` at surface `sigma`. A controller whose command the motors
+    /// cannot give skips this (conditional integration): neither `v` nor `α` then winds up on an
+    /// error the actuators are not allowed to correct.
+    #[inline]
+    pub fn advance(&mut self, sigma: f64, dt_s: f64) {
+        self.v -= self.beta() * sign(sigma) * dt_s;
+        self.alpha = (self.alpha + self.law.alpha_rate(self.alpha, sigma) * dt_s).max(0.0);
     }
 }
 

@@ -8,10 +8,13 @@
 //!
 //! The paper's three experiments ship as built-ins ([`Scenario::builtin`]): `nominal`, `mass`
 //! (+50 % plant mass) and `disturbance` (`1 - cos t` on x, y, z and yaw). Their TOML sources
-//! live in `scenarios/` at the repository root, as templates for new scenarios.
+//! live in `scenarios/` at the repository root, as templates for new scenarios. `mass-inertial`
+//! is another reading of the mass experiment (+50 % translational inertia, weight unchanged), and
+//! [`MonteCarlo`] draws seeded, perturbed scenarios for robust tuning.
 
 mod disturbance;
 mod error;
+mod monte_carlo;
 pub mod ranges;
 mod reference;
 mod scenario;
@@ -20,6 +23,7 @@ mod vehicle;
 
 pub use disturbance::Disturbance;
 pub use error::ConfigError;
+pub use monte_carlo::{Interval, MonteCarlo, Stream};
 pub use ranges::Range;
 pub use reference::ReferenceSpec;
 pub use scenario::{BUILTIN_NAMES, InitialState, Scenario, Variation};

@@ -115,6 +115,9 @@ pub const DISTURBANCE_ANGULAR_RAD_S2: Range = Range::closed(-1e3, 1e3, "rad/s²"
 /// The disturbance's angular frequency.
 pub const DISTURBANCE_FREQUENCY_RAD_S: Range = Range::closed(0.0, 1e3, "rad/s");
 
+/// A Monte-Carlo multiplier of a nominal quantity (mass, inertia): a tenth to ten times.
+pub const SCALE: Range = Range::closed(0.1, 10.0, "");
+
 /// Every position (references, the initial state) and the figure-eight's altitude: within 10 km
 /// of the origin per axis.
 pub const POSITION_M: Range = Range::closed(-1e4, 1e4, "m");

@@ -4,24 +4,53 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::ranges::{DT_S, DURATION_S, MASS_KG, POSITION_M, SPEED_M_S, SUBSTEPS, YAW_RAD};
+use crate::ranges::{
+    DT_S, DURATION_S, INERTIA_KG_M2, MASS_KG, MOTOR_TIME_CONSTANT_S, POSITION_M, SPEED_M_S,
+    SUBSTEPS, YAW_RAD,
+};
 use crate::{
-    Check, ConfigError, Disturbance, ReferenceSpec, Validate, VehicleParams, parse_validated,
+    Check, ConfigError, Disturbance, Range, ReferenceSpec, Validate, VehicleParams,
+    parse_validated,
 };
 
 /// Names accepted by [`Scenario::builtin`].
-pub const BUILTIN_NAMES: [&str; 3] = ["nominal", "mass", "disturbance"];
+pub const BUILTIN_NAMES: [&str; 4] = ["nominal", "mass", "disturbance", "mass-inertial"];
 
 const NOMINAL_TOML: &str = include_str!("../../scenarios/nominal.toml");
 const MASS_TOML: &str = include_str!("../../scenarios/mass.toml");
 const DISTURBANCE_TOML: &str = include_str!("../../scenarios/disturbance.toml");
+const MASS_INERTIAL_TOML: &str = include_str!("../../scenarios/mass-inertial.toml");
 
 /// Where the plant departs from the nominal vehicle the controller is designed for.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Variation {
-    /// The plant's true mass; inertia is left unchanged, as in the paper's Sec. IV-A.
+    /// The plant's true mass: its weight and, unless `translational_inertia_kg` says otherwise,
+    /// its resistance to linear acceleration. The rotational inertia is left unchanged unless
+    /// `inertia_kg_m2` is given, as in the paper's Sec. IV-A.
     pub mass_kg: f64,
+    /// The plant's translational inertia when it differs from its weight's mass (the
+    /// `mass-inertial` reading of Sec. IV-A: +50 % inertia, weight unchanged), kg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub translational_inertia_kg: Option<f64>,
+    /// The plant's true body inertia diagonal, when it differs from the nominal one, kg m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia_kg_m2: Option<[f64; 3]>,
+    /// The plant's true motor time constant, when it differs from the nominal one, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_time_constant_s: Option<f64>,
+}
+
+impl Variation {
+    /// The plant is the nominal vehicle with this true mass, nothing else changed.
+    pub fn mass(mass_kg: f64) -> Variation {
+        Variation {
+            mass_kg,
+            translational_inertia_kg: None,
+            inertia_kg_m2: None,
+            motor_time_constant_s: None,
+        }
+    }
 }
 
 /// The vehicle's state at `t = 0` (at rest unless a velocity is given; level, with a yaw).
@@ -58,6 +87,7 @@ impl Scenario {
             "nominal" => NOMINAL_TOML,
             "mass" => MASS_TOML,
             "disturbance" => DISTURBANCE_TOML,
+            "mass-inertial" => MASS_INERTIAL_TOML,
             _ => {
                 return Err(ConfigError::UnknownName {
                     kind: "scenario",
@@ -107,10 +137,23 @@ impl Scenario {
         (self.duration_s / self.dt_s).round() as u64
     }
 
-    /// The plant's true vehicle: the nominal one with the varied mass.
+    /// The plant's true vehicle: the nominal one with the variation applied.
+    ///
+    /// The plant's translational dynamics are `m_i v̇ = U1 R e3 - m g e3 - D(v)` with the
+    /// inertial mass `m_i` and the weight's mass `m`. [`VehicleParams`] has one mass, so a
+    /// translational inertia that differs from the weight is given as `mass_kg = m_i` and
+    /// `gravity_m_s2 = g m / m_i`: the same equation, the same weight `m g` (and so the same hover
+    /// rotor speed), and every `mass_kg * gravity_m_s2` the plant computes is still the weight.
     pub fn plant_vehicle(&self) -> VehicleParams {
+        let v = &self.variation;
+        let inertial = v.translational_inertia_kg.unwrap_or(v.mass_kg);
         VehicleParams {
-            mass_kg: self.variation.mass_kg,
+            mass_kg: inertial,
+            gravity_m_s2: self.vehicle.gravity_m_s2 * v.mass_kg / inertial,
+            inertia_kg_m2: v.inertia_kg_m2.unwrap_or(self.vehicle.inertia_kg_m2),
+            motor_time_constant_s: v
+                .motor_time_constant_s
+                .unwrap_or(self.vehicle.motor_time_constant_s),
             ..self.vehicle
         }
     }
@@ -150,7 +193,23 @@ impl Validate for Scenario {
 
 impl Validate for Variation {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
-        c.within("mass_kg", self.mass_kg, MASS_KG)
+        c.within("mass_kg", self.mass_kg, MASS_KG)?;
+        if let Some(m) = self.translational_inertia_kg {
+            c.within("translational_inertia_kg", m, MASS_KG)?;
+            // The plant flies it as gravity g m / m_i: keep that within the gravity range too.
+            c.within(
+                "translational_inertia_kg",
+                m,
+                Range::closed(self.mass_kg / 10.0, self.mass_kg * 10.0, "kg"),
+            )?;
+        }
+        if let Some(j) = &self.inertia_kg_m2 {
+            c.each_within("inertia_kg_m2", j, INERTIA_KG_M2)?;
+        }
+        if let Some(tau) = self.motor_time_constant_s {
+            c.within("motor_time_constant_s", tau, MOTOR_TIME_CONSTANT_S)?;
+        }
+        Ok(())
     }
 }
 
@@ -181,6 +240,35 @@ mod tests {
 
         let disturbance = Scenario::builtin("disturbance").unwrap();
         assert_eq!(disturbance.disturbance, Disturbance::PAPER);
+    }
+
+    #[test]
+    fn mass_inertial_keeps_the_weight_and_adds_only_inertia() {
+        let (mass, inertial) = (
+            Scenario::builtin("mass").unwrap(),
+            Scenario::builtin("mass-inertial").unwrap(),
+        );
+        let (heavy, sluggish) = (mass.plant_vehicle(), inertial.plant_vehicle());
+        let weight = |v: &VehicleParams| v.mass_kg * v.gravity_m_s2;
+        // Both resist linear acceleration like 1.5 kg; only `mass` weighs 1.5 kg.
+        assert_eq!(heavy.mass_kg, 1.5);
+        assert_eq!(sluggish.mass_kg, 1.5);
+        assert!((weight(&heavy) - 1.5 * 9.81).abs() < 1e-12);
+        assert!((weight(&sluggish) - weight(&VehicleParams::PAPER)).abs() < 1e-12);
+        assert!(
+            (sluggish.hover_rotor_speed_rad_s() - VehicleParams::PAPER.hover_rotor_speed_rad_s())
+                .abs()
+                < 1e-9
+        );
+        assert_eq!(sluggish.inertia_kg_m2, VehicleParams::PAPER.inertia_kg_m2);
+        assert_eq!(inertial.vehicle, VehicleParams::PAPER);
+        // Out of range: named.
+        let text = MASS_INERTIAL_TOML.replace(
+            "translational_inertia_kg = 1.5",
+            "translational_inertia_kg = 1e6",
+        );
+        let err = Scenario::from_toml(&text, "edited.toml").unwrap_err();
+        assert_eq!(err.field(), Some("variation.translational_inertia_kg"));
     }
 
     #[test]
