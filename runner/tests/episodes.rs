@@ -38,29 +38,42 @@ fn every_controller_and_scenario_is_stable_or_reported_failed() {
     }
 }
 
+/// With the prioritised allocation (roll and pitch first) the paper's gains no longer flip the
+/// vehicle as they did when each motor was clamped on its own (2.1 s into the nominal helix),
+/// but they still lose to the defaults by orders of magnitude (`docs/model.md`; measured
+/// position ITAE 235 against 0.174 on `nominal`, at least 150 times more on every scenario).
 #[test]
 fn the_papers_gains_lose_the_corrected_model_and_are_reported_not_panicked() {
-    let gains = Gains::load(ControllerKind::Astsmc, Some("paper")).unwrap();
+    let paper = Gains::load(ControllerKind::Astsmc, Some("paper")).unwrap();
+    let ours = Gains::load(ControllerKind::Astsmc, None).unwrap();
     for name in scenario::BUILTIN_NAMES {
-        let r = fly(&Scenario::builtin(name).unwrap(), &gains, &mut ());
+        let scenario = Scenario::builtin(name).unwrap();
+        let (theirs, mine) = (fly(&scenario, &paper, &mut ()), fly(&scenario, &ours, &mut ()));
+        let fitness = |r: &runner::EpisodeResult| r.penalised(r.itae.position_total());
+        assert!(fitness(&theirs).is_finite());
         assert!(
-            matches!(r.outcome, Outcome::Diverged { .. }),
-            "the paper's gains were expected to diverge on `{name}`, got {:?}",
-            r.outcome
+            fitness(&theirs) > 100.0 * fitness(&mine),
+            "`{name}`: the paper's gains {:?} ({}) against ours ({})",
+            theirs.outcome,
+            fitness(&theirs),
+            fitness(&mine)
         );
-        let penalty = r.penalised(r.itae.position_total());
-        assert!(penalty.is_finite() && penalty > DIVERGENCE_PENALTY / 2.0);
     }
 }
 
 #[test]
 fn diverging_early_costs_more_than_diverging_late() {
     let scenario = Scenario::builtin("nominal").unwrap();
-    let r = fly(
+    let mut r = fly(
         &scenario,
-        &Gains::load(ControllerKind::Astsmc, Some("paper")).unwrap(),
+        &Gains::load(ControllerKind::Astsmc, None).unwrap(),
         &mut (),
     );
+    let completed = r.penalised(r.itae.position_total());
+    r.outcome = Outcome::Diverged {
+        at_s: 2.0,
+        reason: Divergence::Flipped,
+    };
     let mut later = r;
     later.outcome = Outcome::Diverged {
         at_s: 9.0,
@@ -68,7 +81,7 @@ fn diverging_early_costs_more_than_diverging_late() {
     };
     assert!(r.penalised(0.0) > later.penalised(0.0));
     assert!(
-        later.penalised(0.0) > 1e3,
+        later.penalised(0.0) > 1e3 * completed,
         "a late failure still costs more than any completed run"
     );
 }
