@@ -231,7 +231,11 @@ mod tests {
         assert!((w.torque_n_m - request.torque_n_m).norm() < 1e-12, "{w:?}");
         // The least thrust that carries 0.1 N m of yaw: 2 kf (0.1 / 2d) = 4.93 N.
         let least = 2.0 * v.thrust_coeff_n_s2 * 0.1 / (2.0 * v.drag_torque_coeff_n_m_s2);
-        assert!((w.thrust_n - least).abs() < 1e-9, "{} vs {least}", w.thrust_n);
+        assert!(
+            (w.thrust_n - least).abs() < 1e-9,
+            "{} vs {least}",
+            w.thrust_n
+        );
     }
 
     #[test]
@@ -246,7 +250,10 @@ mod tests {
         let w = produced(&m, &a);
         assert_eq!(a.roll_pitch_scale, 1.0);
         assert!(a.yaw_scale > 0.0 && a.yaw_scale < 1.0, "{a:?}");
-        assert!((w.torque_n_m.xy() - request.torque_n_m.xy()).norm() < 1e-9, "{w:?}");
+        assert!(
+            (w.torque_n_m.xy() - request.torque_n_m.xy()).norm() < 1e-9,
+            "{w:?}"
+        );
         assert!((w.torque_n_m.z - a.yaw_scale * 0.4).abs() < 1e-12);
         let (lo, hi) = (a.rotor_speed_rad_s.min(), a.rotor_speed_rad_s.max());
         assert!(lo.abs() < 1e-9 && (hi - v.rotor_speed_max_rad_s).abs() < 1e-9);
@@ -255,7 +262,11 @@ mod tests {
         let a = m.allocate(&request);
         let w = produced(&m, &a);
         assert!(a.roll_pitch_scale < 1.0, "{a:?}");
-        let cos = w.torque_n_m.xy().normalize().dot(&request.torque_n_m.xy().normalize());
+        let cos = w
+            .torque_n_m
+            .xy()
+            .normalize()
+            .dot(&request.torque_n_m.xy().normalize());
         assert!((cos - 1.0).abs() < 1e-12, "direction kept: cos = {cos}");
         assert!((w.torque_n_m.x - a.roll_pitch_scale * 6.0).abs() < 1e-9);
         // Full thrust with a roll torque: the torque is kept, the thrust comes down.
@@ -287,7 +298,10 @@ mod tests {
             );
             let a = m.allocate(&request);
             let sq = a.rotor_speed_rad_s.map(|s| s * s);
-            assert!(sq.iter().all(|&w| (min_sq..=max_sq * (1.0 + 1e-12)).contains(&w)));
+            assert!(
+                sq.iter()
+                    .all(|&w| (min_sq..=max_sq * (1.0 + 1e-12)).contains(&w))
+            );
             let w = produced(&m, &a);
             let tol = 1e-9 * (1.0 + request.torque_n_m.norm());
             if !a.is_saturated() {
@@ -296,7 +310,9 @@ mod tests {
                 continue;
             }
             saturated += 1;
-            assert!((w.torque_n_m.xy() - request.torque_n_m.xy() * a.roll_pitch_scale).norm() < tol);
+            assert!(
+                (w.torque_n_m.xy() - request.torque_n_m.xy() * a.roll_pitch_scale).norm() < tol
+            );
             assert!((w.torque_n_m.z - request.torque_n_m.z * a.yaw_scale).abs() < tol);
             let spread = sq.max() - sq.min();
             let full = (spread - max_sq).abs() < 1e-6 * max_sq;
@@ -307,7 +323,10 @@ mod tests {
             let at_limit = sq.min() < 1e-6 * max_sq || sq.max() > max_sq * (1.0 - 1e-9);
             assert!((w.thrust_n - request.thrust_n).abs() < 1e-9 || at_limit);
         }
-        assert!(saturated > 5_000 && saturated < 19_000, "{saturated} saturated");
+        assert!(
+            saturated > 5_000 && saturated < 19_000,
+            "{saturated} saturated"
+        );
     }
 
     /// Clamping each motor on its own, as quadloop did before: the torque it gives can point
@@ -323,7 +342,10 @@ mod tests {
         let clamped = m.wrench(&clamp_each(&request));
         let ours = produced(&m, &m.allocate(&request));
         let angle = |w: &Wrench| {
-            w.torque_n_m.xy().normalize().dot(&request.torque_n_m.xy().normalize())
+            w.torque_n_m
+                .xy()
+                .normalize()
+                .dot(&request.torque_n_m.xy().normalize())
                 .clamp(-1.0, 1.0)
                 .acos()
         };

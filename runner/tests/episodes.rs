@@ -48,7 +48,10 @@ fn the_papers_gains_lose_the_corrected_model_and_are_reported_not_panicked() {
     let ours = Gains::load(ControllerKind::Astsmc, None).unwrap();
     for name in scenario::BUILTIN_NAMES {
         let scenario = Scenario::builtin(name).unwrap();
-        let (theirs, mine) = (fly(&scenario, &paper, &mut ()), fly(&scenario, &ours, &mut ()));
+        let (theirs, mine) = (
+            fly(&scenario, &paper, &mut ()),
+            fly(&scenario, &ours, &mut ()),
+        );
         let fitness = |r: &runner::EpisodeResult| r.penalised(r.itae.position_total());
         assert!(fitness(&theirs).is_finite());
         assert!(

@@ -265,11 +265,31 @@ mod tests {
             MonteCarlo::from_toml(&text, "mc.toml").unwrap_err()
         };
         for (from, to, field) in [
-            ("[0.8, 1.5]                 #", "[1.5, 0.8]  #", "mass_scale"),
-            ("mass_scale = [0.8, 1.5]", "mass_scale = [0.0, 1.5]", "mass_scale[0]"),
-            ("inertia_scale = [0.8, 1.5]", "inertia_scale = [0.8, 1e300]", "inertia_scale[1]"),
-            ("[-1.5, 1.5]   # A of", "[-1.5, 1e9]   # A of", "disturbance_linear_m_s2[1]"),
-            ("= [0.5, 2.0]", "= [-1.0, 2.0]", "disturbance_frequency_rad_s[0]"),
+            (
+                "[0.8, 1.5]                 #",
+                "[1.5, 0.8]  #",
+                "mass_scale",
+            ),
+            (
+                "mass_scale = [0.8, 1.5]",
+                "mass_scale = [0.0, 1.5]",
+                "mass_scale[0]",
+            ),
+            (
+                "inertia_scale = [0.8, 1.5]",
+                "inertia_scale = [0.8, 1e300]",
+                "inertia_scale[1]",
+            ),
+            (
+                "[-1.5, 1.5]   # A of",
+                "[-1.5, 1e9]   # A of",
+                "disturbance_linear_m_s2[1]",
+            ),
+            (
+                "= [0.5, 2.0]",
+                "= [-1.0, 2.0]",
+                "disturbance_frequency_rad_s[0]",
+            ),
             ("= [0.0, 0.05]", "= [0.0, 20.0]", "motor_time_constant_s[1]"),
             ("base = \"nominal\"", "base = \"windy\"", "base"),
         ] {
@@ -277,8 +297,9 @@ mod tests {
             assert_eq!(err.field(), Some(field), "{from} -> {to}: {err}");
             assert!(err.to_string().contains("mc.toml"), "{err}");
         }
-        let err = MonteCarlo::from_toml(&SHIPPED_TOML.replace("mass_scale", "mass_scal"), "mc.toml")
-            .unwrap_err();
+        let err =
+            MonteCarlo::from_toml(&SHIPPED_TOML.replace("mass_scale", "mass_scal"), "mc.toml")
+                .unwrap_err();
         assert!(err.to_string().contains("mass_scal"), "{err}");
     }
 }

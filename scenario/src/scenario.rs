@@ -9,8 +9,7 @@ use crate::ranges::{
     SUBSTEPS, YAW_RAD,
 };
 use crate::{
-    Check, ConfigError, Disturbance, Range, ReferenceSpec, Validate, VehicleParams,
-    parse_validated,
+    Check, ConfigError, Disturbance, Range, ReferenceSpec, Validate, VehicleParams, parse_validated,
 };
 
 /// Names accepted by [`Scenario::builtin`].

@@ -42,7 +42,69 @@ pub fn compare(astsmc: &Gains) -> Result<Comparison, TunerError> {
     Ok(Comparison { runs })
 }
 
+/// How far one of our figures is from the paper's: `|ln(ours / paper)|`, so that twice and half
+/// are equally far (the figures span orders of magnitude).
+fn log_distance(ours: f64, paper: f64) -> f64 {
+    (ours / paper).ln().abs()
+}
+
 impl Comparison {
+    fn astsmc(&self, scenario: &str) -> Option<&Evaluation> {
+        self.runs
+            .iter()
+            .find(|(n, _)| n == scenario)?
+            .1
+            .iter()
+            .find(|e| e.controller == ControllerKind::Astsmc)
+    }
+
+    /// The ASTSMC's `U1` (mean) and x, y ITAE on `mass` and `mass-inertial` beside Table VII:
+    /// which reading of the paper's "+50 % mass" its figures fit.
+    pub fn table_vii_fit(&self) -> Option<String> {
+        let (heavy, sluggish) = (self.astsmc("mass")?, self.astsmc("mass-inertial")?);
+        let paper = Paper::get().table_vii.astsmc;
+        let rows: [(&str, fn(&Evaluation) -> f64, f64); 3] = [
+            (
+                "U1 mean [N]",
+                |e| e.result.control.channels()[0].mean,
+                paper.u[0],
+            ),
+            ("ITAE x [m s²]", |e| e.result.itae.position[0], paper.x),
+            ("ITAE y [m s²]", |e| e.result.itae.position[1], paper.y),
+        ];
+        let mut md = String::new();
+        let _ = writeln!(
+            md,
+            "| ASTSMC figure | Table VII | `mass` (weighs 1.5 kg) | `mass-inertial` (weighs 1 kg, inertia 1.5 kg) | closer |"
+        );
+        let _ = writeln!(md, "|---|---:|---:|---:|---|");
+        let (mut d_heavy, mut d_sluggish) = (0.0, 0.0);
+        for (name, get, theirs) in rows {
+            let (h, s) = (get(heavy), get(sluggish));
+            let (dh, ds) = (log_distance(h, theirs), log_distance(s, theirs));
+            d_heavy += dh;
+            d_sluggish += ds;
+            let _ = writeln!(
+                md,
+                "| {name} | {theirs} | {h:.4} (x{:.2}) | {s:.4} (x{:.2}) | {} |",
+                h / theirs,
+                s / theirs,
+                if dh < ds { "`mass`" } else { "`mass-inertial`" }
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nSummed |ln(ours / paper)| over the three: `mass` {d_heavy:.2}, `mass-inertial` \
+             {d_sluggish:.2}: Table VII fits `{}` better.",
+            if d_heavy < d_sluggish {
+                "mass"
+            } else {
+                "mass-inertial"
+            }
+        );
+        Some(md)
+    }
+
     /// The table of our figures beside the paper's.
     pub fn table(&self) -> String {
         let rows: Vec<_> = self
@@ -105,6 +167,14 @@ impl Comparison {
         );
         md.push_str(&self.table());
         let _ = writeln!(md);
+        if let Some(fit) = self.table_vii_fit() {
+            let _ = writeln!(
+                md,
+                "## Which vehicle Table VII was flown on\n\nThe paper says the mass grew by 50 %; \
+                 `mass` reads it as a heavier vehicle, `mass-inertial` as 50 % more translational \
+                 inertia with the weight unchanged.\n\n{fit}"
+            );
+        }
         for (name, _) in &self.runs {
             let _ = writeln!(
                 md,

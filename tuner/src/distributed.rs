@@ -16,19 +16,20 @@ use std::time::Duration;
 use bus::payload::{CandidateSample, FitnessSample, JobSample};
 use bus::{Bus, Depth, Domain, Inbox, Outbox};
 use controller::{ControllerKind, Gains};
-use scenario::Scenario;
 
 use crate::TunerError;
 use crate::fitness::{self, Objective, Problem, Target};
 use crate::pso::BatchEvaluator;
+use crate::scenarios::ScenarioSet;
 
 /// How often an idle worker looks at its stop flag.
 const IDLE_NS: u64 = 100_000_000;
 /// The largest search vector a candidate carries.
 const MAX_DIMS: usize = 16;
 
-/// The job sample describing `problem`, whose scenario is `scenario_spec` (a built-in name or a
-/// path every worker can read).
+/// The job sample describing `problem`, whose scenarios are `scenario_spec` (a
+/// [`ScenarioSet::spec`]: built-in names or paths every worker can read, or the seed and count of
+/// Monte-Carlo draws, which each worker draws again).
 pub fn job_sample(
     job_id: u64,
     problem: &Problem,
@@ -56,13 +57,13 @@ pub fn job_sample(
 pub fn problem_of(job: &JobSample) -> Result<Problem, String> {
     let spec = std::str::from_utf8(&job.scenario[..job.scenario_len as usize])
         .map_err(|e| e.to_string())?;
-    let scenario = Scenario::load(spec).map_err(|e| e.to_string())?;
+    let scenarios = ScenarioSet::parse(spec).map_err(|e| e.to_string())?;
     let base = Gains::from_values(ControllerKind::Astsmc, &job.base_gains);
     base.check("job").map_err(|e| e.to_string())?;
     let target =
         Target::from_u32(job.target).ok_or_else(|| format!("unknown target {}", job.target))?;
     Ok(Problem {
-        scenario,
+        scenarios,
         base: fitness::astsmc(&base).expect("ASTSMC gains"),
         objective: Objective {
             target,

@@ -9,6 +9,7 @@ use scenario::Scenario;
 use serde::Serialize;
 
 use crate::pso::Bounds;
+use crate::scenarios::ScenarioSet;
 use runner::{EpisodeResult, fly};
 
 /// Which half of the ASTSMC is tuned.
@@ -143,25 +144,50 @@ impl Objective {
     }
 }
 
-/// Everything needed to score a gain vector: the scenario, the gains left untouched, the target
-/// and the objective. The same value drives the in-process evaluator, the worker processes and
-/// the pipeline route, so they all compute the same number.
+/// Everything needed to score a gain vector: the scenarios, the gains left untouched, the
+/// target and the objective. The same value drives the in-process evaluator, the worker
+/// processes and the pipeline route, so they all compute the same number.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
-    pub scenario: Scenario,
+    pub scenarios: ScenarioSet,
     pub base: AstsmcGains,
     pub objective: Objective,
 }
 
 impl Problem {
+    /// A problem on one scenario (the paper's tuning).
+    pub fn on(scenario: Scenario, base: AstsmcGains, objective: Objective) -> Problem {
+        let name = scenario.name.clone();
+        Problem {
+            scenarios: ScenarioSet::single(&name, scenario),
+            base,
+            objective,
+        }
+    }
+
     pub fn gains(&self, x: &[f64]) -> Gains {
         Gains::Astsmc(self.objective.target.apply(&self.base, x))
     }
 
-    /// Flies the scenario with `x` and scores it.
+    /// Flies every scenario of the set with `x`, in order, and combines their objectives (the
+    /// mean or the worst; a diverged episode brings its penalty in).
     pub fn fitness(&self, x: &[f64]) -> f64 {
-        self.objective
-            .of(&fly(&self.scenario, &self.gains(x), &mut ()))
+        let gains = self.gains(x);
+        self.scenarios.combine(
+            self.scenarios
+                .scenarios
+                .iter()
+                .map(|s| self.objective.of(&fly(s, &gains, &mut ()))),
+        )
+    }
+
+    /// Whether `x` diverges on any scenario of the set.
+    pub fn diverges(&self, x: &[f64]) -> bool {
+        let gains = self.gains(x);
+        self.scenarios
+            .scenarios
+            .iter()
+            .any(|s| fly(s, &gains, &mut ()).failed())
     }
 }
 
@@ -204,14 +230,14 @@ mod tests {
             (Target::Attitude, r.itae.attitude_total()),
             (Target::Position, r.itae.position_total()),
         ] {
-            let p = Problem {
-                scenario: scenario.clone(),
-                base: g,
-                objective: Objective {
+            let p = Problem::on(
+                scenario.clone(),
+                g,
+                Objective {
                     target,
                     effort_weight: 0.0,
                 },
-            };
+            );
             assert_eq!(p.fitness(&target.vector(&g)), itae);
         }
     }

@@ -15,6 +15,8 @@ pub mod paper;
 pub mod pipeline;
 pub mod pso;
 pub mod report;
+pub mod robust;
+pub mod scenarios;
 pub mod tune;
 
 pub use error::TunerError;

@@ -9,6 +9,7 @@ use scenario::Scenario;
 use tuner::evaluators::InProcess;
 use tuner::fitness::{self, Objective, Problem, Target};
 use tuner::pso::PsoConfig;
+use tuner::scenarios::{Aggregate, ScenarioSet};
 use tuner::{TunerError, compare, evaluate, output, report, tune};
 
 #[derive(Parser)]
@@ -51,7 +52,11 @@ enum Command {
         #[arg(long)]
         id: u32,
     },
-    /// Fly all three controllers on the three scenarios; write compare.md with our figures
+    /// Tune on `nominal` (as the paper does), on nominal,mass,disturbance and on Monte-Carlo
+    /// draws, and score each against the default gains on held-out draws no tuning flew; write
+    /// robust.md (the table), robust.{png,svg} (the plot), held-out.csv and the tuned gains.
+    Robust(RobustArgs),
+    /// Fly all three controllers on the built-in scenarios; write compare.md with our figures
     /// beside the paper's Tables VII and VIII, and the plots.
     Compare {
         /// ASTSMC gains: a TOML file, `default`, or `paper`.
@@ -71,9 +76,22 @@ struct PsoArgs {
     /// The controller whose gains are tuned; the PSO tunes the ASTSMC.
     #[arg(long, default_value = "astsmc", value_parser = parse_controller)]
     controller: ControllerKind,
-    /// nominal, mass, disturbance, or a scenario TOML file.
+    /// The scenarios every candidate flies: nominal, mass, disturbance, mass-inertial or a
+    /// scenario TOML file, or several separated by commas (e.g. nominal,mass,disturbance).
     #[arg(long, default_value = "nominal")]
     scenario: String,
+    /// Fly this many perturbed scenarios drawn from --distribution instead of --scenario.
+    #[arg(long, conflicts_with = "scenario")]
+    monte_carlo: Option<u32>,
+    /// The Monte-Carlo distribution: `monte-carlo` (scenarios/monte-carlo.toml) or a TOML file.
+    #[arg(long, default_value = "monte-carlo")]
+    distribution: String,
+    /// Seed of the Monte-Carlo draws [default: --seed].
+    #[arg(long)]
+    draw_seed: Option<u64>,
+    /// How the objectives of several scenarios make one fitness.
+    #[arg(long, value_enum, default_value = "mean")]
+    aggregate: Aggregate,
     /// The gains the untuned half keeps and the tuned half is compared with: default, paper,
     /// or a gains TOML file.
     #[arg(long, default_value = "default")]
@@ -117,6 +135,42 @@ struct PsoArgs {
     out: Option<PathBuf>,
 }
 
+#[derive(clap::Args)]
+struct RobustArgs {
+    /// attitude or position.
+    #[arg(long, default_value = "attitude")]
+    target: Target,
+    #[arg(long, default_value_t = 15)]
+    particles: usize,
+    #[arg(long, default_value_t = 100)]
+    iterations: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Weight of the control effort added to the ITAE (docs/tuning.md: ITAE alone chatters).
+    #[arg(long, default_value_t = 0.001)]
+    effort_weight: f64,
+    #[arg(long, value_enum, default_value = "mean")]
+    aggregate: Aggregate,
+    /// The Monte-Carlo distribution: `monte-carlo` (scenarios/monte-carlo.toml) or a TOML file.
+    #[arg(long, default_value = "monte-carlo")]
+    distribution: String,
+    /// Draws the Monte-Carlo tuning flies per candidate.
+    #[arg(long, default_value_t = 20)]
+    draws: u32,
+    /// Held-out draws every gain set is scored on.
+    #[arg(long, default_value_t = 100)]
+    held_out: u32,
+    /// Seed of the tuning and held-out streams of draws.
+    #[arg(long, default_value_t = 1)]
+    draw_seed: u64,
+    /// The gains tuning starts from and that the untuned half keeps.
+    #[arg(long, default_value = "default")]
+    gains: String,
+    /// Output directory [default: runs/<timestamp>-robust/].
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Via {
     InProcess,
@@ -148,6 +202,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             println!("wrote {} files to {}", written.len(), dir.display());
         }
         Command::Pso(args) => pso(args)?,
+        Command::Robust(args) => robust(args)?,
         Command::Worker { domain, id } => {
             let domain =
                 bus::Domain::new(&domain).map_err(|e| invalid("--domain", e.to_string()))?;
@@ -163,6 +218,9 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             })?;
             let comparison = compare::compare(&gains)?;
             print!("{}", comparison.table());
+            if let Some(fit) = comparison.table_vii_fit() {
+                print!("\n{fit}");
+            }
             comparison.write(&dir, &format!("`{astsmc_gains}`"))?;
             println!("\nwrote {}", dir.join("compare.md").display());
         }
@@ -200,10 +258,29 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             format!("must be >= 0, got {}", args.effort_weight),
         ));
     }
-    let scenario = Scenario::load(&args.scenario)?;
+    // Workers and the pipeline load the scenarios themselves: give them paths they can open.
+    let absolute = |name: &str| match std::fs::canonicalize(name) {
+        Ok(path) if !scenario::BUILTIN_NAMES.contains(&name) && name != "monte-carlo" => {
+            path.display().to_string()
+        }
+        _ => name.to_string(),
+    };
+    let scenarios = match args.monte_carlo {
+        Some(count) => ScenarioSet::monte_carlo(
+            &absolute(&args.distribution),
+            count,
+            args.draw_seed.unwrap_or(args.seed),
+            args.aggregate,
+        )?,
+        None => {
+            let names: Vec<String> = args.scenario.split(',').map(absolute).collect();
+            ScenarioSet::listed(&names, args.aggregate)?
+        }
+    };
+    let spec = scenarios.spec();
     let base = Gains::load(fitness::TUNED, Some(&args.gains))?;
     let problem = Problem {
-        scenario,
+        scenarios,
         base: fitness::astsmc(&base).expect("ASTSMC gains"),
         objective: Objective {
             target: args.target,
@@ -225,13 +302,6 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         }
     });
     let domain = bus::Domain::new(&domain_name).map_err(|e| invalid("--domain", e.to_string()))?;
-    // Workers and the pipeline load the scenario themselves: give them a path they can open.
-    let spec = match std::fs::canonicalize(&args.scenario) {
-        Ok(path) if !scenario::BUILTIN_NAMES.contains(&args.scenario.as_str()) => {
-            path.display().to_string()
-        }
-        _ => args.scenario.clone(),
-    };
     let dir = output::run_dir(args.out.as_deref(), "pso").map_err(|e| TunerError::Io {
         path: "runs".into(),
         source: e,
@@ -255,7 +325,12 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         let label = format!("{} particles", particles);
         let tuning = if args.via == Via::Pipeline {
             let bin_dir = exe.parent().expect("the tuner lives in a directory");
-            let mut pipeline = tuner::pipeline::Pipeline::start(bin_dir, &domain, &problem, &spec)?;
+            // The plant process takes one scenario's name or path, not a set's spec.
+            let one = match &problem.scenarios.source {
+                tuner::scenarios::Source::Listed(names) => names[0].clone(),
+                tuner::scenarios::Source::MonteCarlo { .. } => spec.clone(),
+            };
+            let mut pipeline = tuner::pipeline::Pipeline::start(bin_dir, &domain, &problem, &one)?;
             tune::run(&config, &problem, "pipeline", &mut pipeline, &label)?
         } else if args.workers > 0 || args.attach {
             let mut workers = if args.attach {
@@ -342,6 +417,50 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         plots::render(&figure, &dir.join("sweep-convergence"))?;
     }
     println!("wrote {}", dir.display());
+    Ok(())
+}
+
+fn robust(args: RobustArgs) -> Result<(), TunerError> {
+    if args.particles == 0 || args.iterations == 0 {
+        return Err(invalid(
+            "--particles/--iterations",
+            "must be at least 1".into(),
+        ));
+    }
+    if args.draws == 0 || args.held_out == 0 {
+        return Err(invalid("--draws/--held-out", "must be at least 1".into()));
+    }
+    if !(args.effort_weight.is_finite() && args.effort_weight >= 0.0) {
+        return Err(invalid(
+            "--effort-weight",
+            format!("must be >= 0, got {}", args.effort_weight),
+        ));
+    }
+    let base = Gains::load(fitness::TUNED, Some(&args.gains))?;
+    let config = tuner::robust::RobustConfig {
+        pso: PsoConfig {
+            particles: args.particles,
+            iterations: args.iterations,
+            ..PsoConfig::paper(args.seed)
+        },
+        objective: Objective {
+            target: args.target,
+            effort_weight: args.effort_weight,
+        },
+        aggregate: args.aggregate,
+        distribution: args.distribution,
+        draws: args.draws,
+        held_out: args.held_out,
+        draw_seed: args.draw_seed,
+    };
+    let dir = output::run_dir(args.out.as_deref(), "robust").map_err(|e| TunerError::Io {
+        path: "runs".into(),
+        source: e,
+    })?;
+    let study = tuner::robust::study(&config, &fitness::astsmc(&base).expect("ASTSMC gains"))?;
+    print!("{}", study.table());
+    study.write(&dir)?;
+    println!("wrote {}", dir.join("robust.md").display());
     Ok(())
 }
 

@@ -66,7 +66,8 @@ impl Paper {
     /// The table for a built-in scenario, if the paper has one.
     pub fn table_for(&self, scenario: &str) -> Option<&PaperTable> {
         match scenario {
-            "mass" => Some(&self.table_vii),
+            // Table VII under either reading of "+50 % mass" (docs/model.md).
+            "mass" | "mass-inertial" => Some(&self.table_vii),
             "disturbance" => Some(&self.table_viii),
             _ => None,
         }

@@ -32,6 +32,7 @@ pub struct Pipeline<'a> {
     commands: Inbox<CommandSample>,
     children: Vec<supervisor::Proc>,
     next_id: u64,
+    duration_s: f64,
 }
 
 impl<'a> Pipeline<'a> {
@@ -43,6 +44,18 @@ impl<'a> Pipeline<'a> {
         problem: &'a Problem,
         scenario_spec: &str,
     ) -> Result<Pipeline<'a>, TunerError> {
+        // The plant process flies the one scenario it was started with.
+        let Some(scenario) = problem.scenarios.only() else {
+            return Err(TunerError::Config(scenario::ConfigError::Invalid {
+                origin: "command line".into(),
+                field: "--via".into(),
+                reason: format!(
+                    "pipeline flies one scenario through the processes, not {}",
+                    problem.scenarios
+                ),
+            }));
+        };
+        let duration_s = scenario.duration_s;
         let bus = Bus::open(domain, "tuner")?;
         // Subscribed before the processes start, so that no sample of theirs is missed.
         let states = bus.polled_inbox::<StateSample>(Depth::Every)?;
@@ -58,6 +71,7 @@ impl<'a> Pipeline<'a> {
             commands,
             children: Vec::new(),
             next_id: 0,
+            duration_s,
         };
         let common = ["--domain", domain.name(), "--scenario", scenario_spec];
         // Plant and controller wait for each other by spinning first (the predictive wait), which
@@ -133,7 +147,7 @@ impl<'a> Pipeline<'a> {
         })?;
         self.episodes.send(&EpisodeSample { id, gains_id: id })?;
 
-        let mut tracker = Tracker::for_horizon(self.problem.scenario.duration_s);
+        let mut tracker = Tracker::for_horizon(self.duration_s);
         // The run and tick of the newest state of this episode: a command is scored once its
         // state has been seen, and dropped when it belongs to another run.
         let mut last: Option<(u64, u64)> = None;

@@ -14,7 +14,6 @@ use crate::TunerError;
 use crate::fitness::{Objective, Problem, Target};
 use crate::paper::{Paper, PsoRow};
 use crate::pso::{self, BatchEvaluator, Bounds, IterationStats, PsoConfig, PsoResult};
-use runner::fly;
 
 /// One PSO run and how long it took.
 #[derive(Debug, Clone, Serialize)]
@@ -82,7 +81,7 @@ pub fn run<E: BatchEvaluator>(
     Ok(Tuning {
         config: *config,
         objective: problem.objective,
-        scenario: problem.scenario.name.clone(),
+        scenario: problem.scenarios.to_string(),
         evaluator: evaluator_name.to_string(),
         bounds,
         result,
@@ -111,9 +110,9 @@ pub fn write(dir: &Path, problem: &Problem, tuning: &Tuning) -> Result<Vec<PathB
     .map_err(TunerError::io(&json))?;
     let figure = convergence_figure(
         &format!(
-            "PSO of the {} gains on `{}`",
+            "PSO of the {} gains on {}",
             problem.objective.target.name(),
-            problem.scenario.name
+            problem.scenarios
         ),
         &[(
             format!("{} particles", tuning.config.particles),
@@ -186,17 +185,17 @@ pub fn gains_table(problem: &Problem, tuning: &Tuning, paper: &Gains) -> String 
         );
     }
     let score = |g: &controller::gains::AstsmcGains| {
-        let r = fly(&problem.scenario, &Gains::Astsmc(*g), &mut ());
-        (problem.objective.of(&r), r.failed())
+        let x = target.vector(g);
+        (problem.fitness(&x), problem.diverges(&x))
     };
     let (t, _) = score(&tuned);
     let (d, _) = score(&problem.base);
     let (p, p_failed) = score(&paper);
     let _ = writeln!(
         out,
-        "objective (eq. {}) on `{}`: tuned {t:.5}, default {d:.5} ({:+.2} %), paper's gains {}",
+        "objective (eq. {}) on {}: tuned {t:.5}, default {d:.5} ({:+.2} %), paper's gains {}",
         if target == Target::Attitude { 36 } else { 35 },
-        problem.scenario.name,
+        problem.scenarios,
         100.0 * (t - d) / d,
         if p_failed {
             "diverge".to_string()
@@ -263,14 +262,14 @@ mod tests {
             .with_duration(2.0)
             .unwrap();
         for target in [Target::Attitude, Target::Position] {
-            let problem = Problem {
-                scenario: scenario.clone(),
+            let problem = Problem::on(
+                scenario.clone(),
                 base,
-                objective: Objective {
+                Objective {
                     target,
                     effort_weight: 0.0,
                 },
-            };
+            );
             let f_base = problem.fitness(&start(&problem));
             for seed in 0..4 {
                 let config = PsoConfig {

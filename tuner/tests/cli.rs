@@ -95,7 +95,15 @@ fn compare_writes_our_table_beside_the_papers() {
         assert!(out.join(format!("{scenario}-tracking.png")).exists());
         assert!(out.join(format!("{scenario}-inputs.svg")).exists());
     }
-    assert!(md.matches("| completed |").count() >= 7, "{md}");
+    // Every episode completes: three controllers on each built-in scenario (the paper's column
+    // says `completed` once per scenario too).
+    let episodes = 3 * scenario::BUILTIN_NAMES.len();
+    let outcomes: Vec<&str> = md.lines().filter(|l| l.contains("| outcome |")).collect();
+    assert_eq!(outcomes.len(), scenario::BUILTIN_NAMES.len(), "{md}");
+    for line in outcomes {
+        assert_eq!(line.matches("| completed |").count(), 6, "{line}");
+    }
+    assert_eq!(md.matches("| completed |").count(), 2 * episodes, "{md}");
 }
 
 #[test]
@@ -207,4 +215,93 @@ fn bad_gains_exit_2_naming_the_field() {
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("ASTSMC only"), "{}", stderr(&o));
+}
+
+/// The result of a `tuner pso` run: its `pso.json` without the wall time and the evaluator.
+fn pso_result(dir: &Path) -> (serde_json::Value, String) {
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pso.json")).unwrap()).unwrap();
+    let convergence = std::fs::read_to_string(dir.join("convergence.csv")).unwrap();
+    (json["result"].clone(), convergence)
+}
+
+/// A set of scenarios and Monte-Carlo draws give the same tuning on threads and on worker
+/// processes, bit for bit: the workers rebuild the set (and draw the scenarios again) from the
+/// job's text.
+#[test]
+fn scenario_sets_and_draws_tune_the_same_on_workers_as_on_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, set) in [
+        ["--scenario", "nominal,mass-inertial"],
+        ["--monte-carlo", "3"],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let mut results = Vec::new();
+        for workers in ["0", "2"] {
+            let out = dir.path().join(format!("set-{i}-{workers}"));
+            let mut args = vec![
+                "pso",
+                "--target",
+                "position",
+                "--particles",
+                "3",
+                "--iterations",
+                "2",
+                "--aggregate",
+                "worst",
+                "--workers",
+                workers,
+                "--out",
+                out.to_str().unwrap(),
+            ];
+            args.extend(set);
+            let o = tuner(&args, dir.path());
+            assert!(
+                o.status.success(),
+                "{set:?} on {workers} workers: {}",
+                stderr(&o)
+            );
+            results.push(pso_result(&out));
+        }
+        assert_eq!(results[0], results[1], "{set:?}");
+        assert!(
+            results[0].0["evaluations"].as_u64() == Some(6),
+            "{:?}",
+            results[0].0
+        );
+    }
+}
+
+#[test]
+fn bad_scenario_sets_and_distributions_exit_2_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("mc.toml");
+    let shipped = include_str!("../../scenarios/monte-carlo.toml");
+    std::fs::write(
+        &bad,
+        shipped.replace("mass_scale = [0.8, 1.5]", "mass_scale = [0.8, 1e9]"),
+    )
+    .unwrap();
+    for (args, needle) in [
+        (vec!["--scenario", "nominal,windy"], "windy"),
+        (vec!["--scenario", "nominal,"], "--scenario"),
+        (vec!["--monte-carlo", "0"], "--monte-carlo"),
+        (
+            vec![
+                "--monte-carlo",
+                "2",
+                "--distribution",
+                bad.to_str().unwrap(),
+            ],
+            "mass_scale[1]",
+        ),
+    ] {
+        let mut full = vec!["pso", "--particles", "1", "--iterations", "1"];
+        full.extend(&args);
+        let o = tuner(&full, dir.path());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
 }
