@@ -290,7 +290,8 @@ impl Watchdog {
                 }
             }
             Mode::Failsafe => self.streak = 0,
-            _ => {}
+            // Fresh commands during the hand-over: the blend below goes on.
+            Mode::Handover => {}
         }
         let own = self.failsafe.command(t_s, state);
         match (self.mode, fresh) {
@@ -366,6 +367,41 @@ mod watchdog_tests {
         }
         assert_eq!(w.mode(), Mode::Normal);
         assert_eq!(w.wrench(400 * MS, 162, 0.0, &s, Some(cmd), false), cmd);
+    }
+
+    /// Both bounds of the timeout, over periods and timeouts that do and do not divide each
+    /// other: the watchdog holds while the last fresh command is at most `timeout` old, and
+    /// fails safe at the first period after that, never later (one period of lateness at most).
+    #[test]
+    fn fails_safe_not_before_the_timeout_and_at_most_one_period_after() {
+        let v = VehicleParams::PAPER;
+        let (_, s) = watchdog();
+        let cmd = Wrench::new(12.0, Vector3::zeros());
+        for period_ns in [MS, 2 * MS, 3 * MS + 1, 7 * MS] {
+            for timeout_ns in [5 * MS, 50 * MS, 250 * MS, 250 * MS + 1, 1_000 * MS] {
+                for last_fresh_tick in [0u64, 3, 17] {
+                    let failsafe = Failsafe::new(&v, FailsafeParams::gentle(0.0));
+                    let mut w = Watchdog::new(failsafe, timeout_ns, 10, 25, 0, Wrench::default());
+                    let mut tripped = None;
+                    for k in 0..=last_fresh_tick + timeout_ns / period_ns + 3 {
+                        let fresh = (k <= last_fresh_tick).then_some(cmd);
+                        w.wrench(k * period_ns, k, 0.0, &s, fresh, false);
+                        if w.mode() == Mode::Failsafe {
+                            tripped = Some(k);
+                            break;
+                        }
+                    }
+                    let k = tripped.expect("it fails safe");
+                    let silent_ns = (k - last_fresh_tick) * period_ns;
+                    assert!(
+                        silent_ns > timeout_ns && silent_ns <= timeout_ns + period_ns,
+                        "period {period_ns} ns, timeout {timeout_ns} ns: failsafe after \
+                         {silent_ns} ns of silence"
+                    );
+                    assert_eq!(w.mode_since_tick(), k);
+                }
+            }
+        }
     }
 
     #[test]

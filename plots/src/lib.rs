@@ -1,5 +1,6 @@
 //! Charts for reports: a [`Figure`] is a grid of [`Panel`]s, each a set of line [`Series`] on
-//! linear or logarithmic axes, written as PNG (to look at) and SVG (to put in documents).
+//! linear or logarithmic axes, and a [`Figure3d`] is lines in space (a trajectory); both are
+//! written as PNG (to look at) and SVG (to put in documents).
 //!
 //! Text is rendered with the system's fonts through fontconfig (Debian's `fonts-dejavu-core`).
 
@@ -261,6 +262,117 @@ where
     Ok(())
 }
 
+/// A line in space, world coordinates `(x, y, z)` with z up.
+#[derive(Debug, Clone)]
+pub struct Series3d {
+    pub label: String,
+    pub points: Vec<(f64, f64, f64)>,
+    pub style: LineStyle,
+}
+
+/// A 3-D chart of lines (a flown trajectory against its reference), seen from above and aside.
+#[derive(Debug, Clone)]
+pub struct Figure3d {
+    pub title: String,
+    pub series: Vec<Series3d>,
+    pub size: (u32, u32),
+}
+
+impl Figure3d {
+    pub fn new(title: &str, series: Vec<Series3d>) -> Figure3d {
+        Figure3d {
+            title: title.into(),
+            series,
+            size: (800, 700),
+        }
+    }
+}
+
+/// Writes `stem.png` and `stem.svg` of a 3-D figure and returns their paths.
+pub fn render_3d(figure: &Figure3d, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let err = |path: &Path, e: &dyn std::fmt::Display| PlotError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    draw_3d(
+        BitMapBackend::new(&png, figure.size).into_drawing_area(),
+        figure,
+    )
+    .map_err(|e| err(&png, &e))?;
+    draw_3d(
+        SVGBackend::new(&svg, figure.size).into_drawing_area(),
+        figure,
+    )
+    .map_err(|e| err(&svg, &e))?;
+    Ok([png, svg])
+}
+
+fn draw_3d<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    figure: &Figure3d,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let range = |pick: fn(&(f64, f64, f64)) -> f64| {
+        let (lo, hi) = figure
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .map(pick)
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+        if !lo.is_finite() {
+            return -1.0..1.0;
+        }
+        let pad = 0.05 * (hi - lo).max(0.2);
+        (lo - pad)..(hi + pad)
+    };
+    // plotters' 3-D charts have y up: world (x, y, z) is drawn as (x, z, y).
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{} (x, y horizontal, z up; m)", figure.title),
+            ("sans-serif", 20),
+        )
+        .margin(16)
+        .build_cartesian_3d(range(|p| p.0), range(|p| p.2), range(|p| p.1))?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.35;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .light_grid_style(BLACK.mix(0.1))
+        .max_light_lines(4)
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for s in &figure.series {
+        let color = PALETTE[s.style.color % PALETTE.len()];
+        let wide = !s.style.dashed && s.points.len() <= DENSE;
+        let style = ShapeStyle::from(&color).stroke_width(if wide { 2 } else { 1 });
+        let points = s
+            .points
+            .iter()
+            .filter(|(x, y, z)| x.is_finite() && y.is_finite() && z.is_finite())
+            .map(|&(x, y, z)| (x, z, y));
+        chart
+            .draw_series(LineSeries::new(points, style))?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
+    root.present()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -310,6 +422,35 @@ mod tests {
         assert!(std::fs::metadata(&png).unwrap().len() > 1000);
         let svg_text = std::fs::read_to_string(&svg).unwrap();
         assert!(svg_text.contains("<svg") && svg_text.contains("actual"));
+
+        let helix = |r: f64| -> Vec<(f64, f64, f64)> {
+            (0..500)
+                .map(|i| i as f64 * 0.02)
+                .map(|t| (r * (1.0 - t.cos()), r * t.sin(), t))
+                .collect()
+        };
+        let figure = Figure3d::new(
+            "helix",
+            vec![
+                Series3d {
+                    label: "reference".into(),
+                    points: helix(1.0),
+                    style: LineStyle::REFERENCE,
+                },
+                Series3d {
+                    label: "flown".into(),
+                    points: helix(1.05),
+                    style: LineStyle::solid(1),
+                },
+            ],
+        );
+        let [png, svg] = render_3d(&figure, &dir.join("fig3d")).unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+        let svg_text = std::fs::read_to_string(&svg).unwrap();
+        assert!(
+            svg_text.contains("flown") && svg_text.contains("<polyline"),
+            "3-D lines drawn"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -42,6 +42,9 @@ pub fn compare(astsmc: &Gains) -> Result<Comparison, TunerError> {
     Ok(Comparison { runs })
 }
 
+/// One figure of an episode.
+type Figure = fn(&Evaluation) -> f64;
+
 /// How far one of our figures is from the paper's: `|ln(ours / paper)|`, so that twice and half
 /// are equally far (the figures span orders of magnitude).
 fn log_distance(ours: f64, paper: f64) -> f64 {
@@ -63,7 +66,7 @@ impl Comparison {
     pub fn table_vii_fit(&self) -> Option<String> {
         let (heavy, sluggish) = (self.astsmc("mass")?, self.astsmc("mass-inertial")?);
         let paper = Paper::get().table_vii.astsmc;
-        let rows: [(&str, fn(&Evaluation) -> f64, f64); 3] = [
+        let rows: [(&str, Figure, f64); 3] = [
             (
                 "U1 mean [N]",
                 |e| e.result.control.channels()[0].mean,
@@ -141,6 +144,11 @@ impl Comparison {
                 format!("{name}-inputs"),
                 report::inputs_figure(&format!("{name}: control inputs"), &traces),
             ));
+            let trajectory = dir.join(format!("{name}-trajectory"));
+            plots::render_3d(
+                &report::trajectory_figure(&format!("{name}: trajectory"), &traces),
+                &trajectory,
+            )?;
             for e in evals {
                 let csv = dir.join(format!("{}-{}.csv", e.controller, name));
                 e.trace.write_csv(&csv).map_err(TunerError::io(&csv))?;
@@ -178,7 +186,12 @@ impl Comparison {
         for (name, _) in &self.runs {
             let _ = writeln!(
                 md,
-                "## {name}\n\n![{name} tracking]({name}-tracking.png)\n\n![{name} inputs]({name}-inputs.png)\n"
+                "## {name}\n\n{}![{name} tracking]({name}-tracking.png)\n\n![{name} inputs]({name}-inputs.png)\n\n![{name} trajectory]({name}-trajectory.png)\n",
+                match name.as_str() {
+                    "mass" => "The paper's Figs. 7 (tracking) and 8 (inputs).\n\n",
+                    "disturbance" => "The paper's Figs. 9 (tracking) and 10 (inputs).\n\n",
+                    _ => "",
+                }
             );
             if self.runs.iter().any(|(n, e)| {
                 n == name

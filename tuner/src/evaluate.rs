@@ -107,5 +107,9 @@ pub fn write_evaluation(e: &Evaluation, dir: &Path) -> Result<Vec<PathBuf>, Tune
     }
     let mut written = vec![csv, json, gains];
     written.extend(report::write_figures(dir, &figures)?);
+    written.extend(plots::render_3d(
+        &report::trajectory_figure(&format!("{label}: trajectory"), &runs),
+        &dir.join(format!("{stem}-trajectory")),
+    )?);
     Ok(written)
 }

@@ -208,9 +208,7 @@ mod tests {
 
     #[test]
     fn vector_and_apply_are_inverse() {
-        let Gains::Astsmc(g) = Gains::load(TUNED, Some("paper")).unwrap() else {
-            unreachable!()
-        };
+        let g = astsmc(&Gains::load(TUNED, Some("paper")).unwrap()).expect("ASTSMC gains");
         for t in [Target::Attitude, Target::Position] {
             assert_eq!(t.apply(&g, &t.vector(&g)), g);
             assert_eq!(t.vector(&g).len(), t.dims());
@@ -221,9 +219,7 @@ mod tests {
 
     #[test]
     fn fitness_is_the_targets_itae() {
-        let Gains::Astsmc(g) = Gains::load(TUNED, None).unwrap() else {
-            unreachable!()
-        };
+        let g = astsmc(&Gains::load(TUNED, None).unwrap()).expect("ASTSMC gains");
         let scenario = Scenario::builtin("nominal").unwrap();
         let r = fly(&scenario, &Gains::Astsmc(g), &mut ());
         for (target, itae) in [

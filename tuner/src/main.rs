@@ -56,6 +56,9 @@ enum Command {
     /// draws, and score each against the default gains on held-out draws no tuning flew; write
     /// robust.md (the table), robust.{png,svg} (the plot), held-out.csv and the tuned gains.
     Robust(RobustArgs),
+    /// Fly the paper's ASTSMC gains, each half swapped with ours, on every built-in scenario:
+    /// the swap-halves table of docs/model.md.
+    PaperGains,
     /// Fly all three controllers on the built-in scenarios; write compare.md with our figures
     /// beside the paper's Tables VII and VIII, and the plots.
     Compare {
@@ -203,6 +206,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
         }
         Command::Pso(args) => pso(args)?,
         Command::Robust(args) => robust(args)?,
+        Command::PaperGains => print!("{}", tuner::paper_gains::table()?),
         Command::Worker { domain, id } => {
             let domain =
                 bus::Domain::new(&domain).map_err(|e| invalid("--domain", e.to_string()))?;

@@ -60,7 +60,48 @@ pub fn tracking_figure(title: &str, runs: &[(&str, &Trace)]) -> Figure {
             .map(|(c, (label, trace))| series(label, trace, LineStyle::solid(c + 1), yaw)),
     );
     panels.push(Panel::over_time("yaw", "ψ [rad]", s));
+    // The distance to the reference on a log axis: its final value is readable, where the
+    // position panels show centimetres as a line on the reference.
+    let errors = runs
+        .iter()
+        .enumerate()
+        .map(|(c, (label, trace))| {
+            series(label, trace, LineStyle::solid(c + 1), |r| {
+                (r.reference_m - r.state.position_m).norm()
+            })
+        })
+        .collect();
+    let mut convergence = Panel::over_time("position error |p_d - p|", "error [m]", errors);
+    convergence.y_axis = plots::Axis::Log;
+    panels.push(convergence);
     Figure::new(title, 2, panels)
+}
+
+/// The flown trajectories in space against the first run's reference.
+pub fn trajectory_figure(title: &str, runs: &[(&str, &Trace)]) -> plots::Figure3d {
+    let reference = runs[0].1;
+    let point = |p: &nalgebra::Vector3<f64>| (p.x, p.y, p.z);
+    let mut series = vec![plots::Series3d {
+        label: "reference".into(),
+        points: reference
+            .rows
+            .iter()
+            .map(|r| point(&r.reference_m))
+            .collect(),
+        style: LineStyle::REFERENCE,
+    }];
+    series.extend(runs.iter().enumerate().map(|(c, (label, trace))| {
+        plots::Series3d {
+            label: (*label).into(),
+            points: trace
+                .rows
+                .iter()
+                .map(|r| point(&r.state.position_m))
+                .collect(),
+            style: LineStyle::solid(c + 1),
+        }
+    }));
+    plots::Figure3d::new(title, series)
 }
 
 /// `U1..U4` of each run (Figs. 8 and 10).

@@ -254,9 +254,8 @@ mod tests {
     /// swarms never end worse than the base gains they start from.
     #[test]
     fn tuning_never_ends_worse_than_the_base_gains() {
-        let Gains::Astsmc(base) = Gains::load(TUNED, None).unwrap() else {
-            unreachable!()
-        };
+        let base =
+            crate::fitness::astsmc(&Gains::load(TUNED, None).unwrap()).expect("ASTSMC gains");
         let scenario = Scenario::builtin("nominal")
             .unwrap()
             .with_duration(2.0)

@@ -95,15 +95,16 @@ fn compare_writes_our_table_beside_the_papers() {
         assert!(out.join(format!("{scenario}-tracking.png")).exists());
         assert!(out.join(format!("{scenario}-inputs.svg")).exists());
     }
-    // Every episode completes: three controllers on each built-in scenario (the paper's column
-    // says `completed` once per scenario too).
-    let episodes = 3 * scenario::BUILTIN_NAMES.len();
+    // Every episode completes: the three controllers on each built-in scenario. The outcome row
+    // is `| scenario | outcome | ASTSMC | paper | BSMC | paper | PID | paper |`.
     let outcomes: Vec<&str> = md.lines().filter(|l| l.contains("| outcome |")).collect();
     assert_eq!(outcomes.len(), scenario::BUILTIN_NAMES.len(), "{md}");
     for line in outcomes {
-        assert_eq!(line.matches("| completed |").count(), 6, "{line}");
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        for ours in [3, 5, 7] {
+            assert_eq!(cells[ours], "completed", "{line}");
+        }
     }
-    assert_eq!(md.matches("| completed |").count(), 2 * episodes, "{md}");
 }
 
 #[test]

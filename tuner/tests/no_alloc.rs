@@ -65,4 +65,37 @@ fn plant_step_controller_update_and_episode_do_not_allocate() {
     }
     // The counter works: a Vec allocates.
     assert!(allocations_during(|| drop(std::hint::black_box(vec![1u8; 16]))) > 0);
+
+    // docs/pipeline.md: iceoryx2 0.10 allocates once per loaned sample, so each published state
+    // or command costs one allocation (our code none). Measured: exactly one per sample, for
+    // every count tried; the loop processes publish this number as their heap figures.
+    let domain = bus::Domain::new(&format!("noalloc{}", std::process::id())).unwrap();
+    {
+        let node = bus::Bus::open(&domain, "noalloc").unwrap();
+        let states = node.outbox::<bus::StateSample>().unwrap();
+        let commands = node.outbox::<bus::CommandSample>().unwrap();
+        let _subscriber = node.inbox::<bus::StateSample>(bus::Depth::Every).unwrap();
+        // The first sends may set up the ports' pools; count from a warm start, as a loop does.
+        for _ in 0..10 {
+            states.send(&bus::StateSample::default()).unwrap();
+        }
+        for samples in [1usize, 100, 1000] {
+            let n = allocations_during(|| {
+                for _ in 0..samples {
+                    states.send(&bus::StateSample::default()).unwrap();
+                    commands.send(&bus::CommandSample::default()).unwrap();
+                }
+            });
+            assert_eq!(
+                n,
+                2 * samples,
+                "{n} allocations for {samples} states and commands"
+            );
+        }
+    }
+    let _ = bus::cleanup::remove_leftovers(&domain);
+    assert!(
+        bus::cleanup::domain_files(&domain).is_empty(),
+        "nothing left in /dev/shm"
+    );
 }
