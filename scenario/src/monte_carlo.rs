@@ -175,6 +175,18 @@ impl Validate for MonteCarlo {
         )?;
         // Every draw is a valid scenario: check the extremes of the scaled quantities.
         let base = Scenario::builtin(&self.base).expect("checked above");
+        let [tau_low, tau_high] = self.motor_time_constant_s;
+        let h_s = base.dt_s / f64::from(base.substeps);
+        if tau_high > 0.0 && tau_low < 0.5 * h_s {
+            return Err(c.invalid(
+                "motor_time_constant_s[0]",
+                format!(
+                    "must be at least half the base's RK4 step ({}) unless the interval is [0, 0]: \
+                     RK4 is unstable on a faster lag, got {tau_low}",
+                    0.5 * h_s
+                ),
+            ));
+        }
         for (field, [low, high], nominal, range) in [
             (
                 "mass_scale",
@@ -231,7 +243,7 @@ mod tests {
             }
             let v = s.plant_vehicle();
             assert!((0.8..=1.5).contains(&v.mass_kg));
-            assert!((0.0..=0.05).contains(&v.motor_time_constant_s));
+            assert!((0.02..=0.06).contains(&v.motor_time_constant_s));
             for (j, p) in s.initial.position_m.iter().enumerate() {
                 assert!(p.abs() <= 0.3, "{j}: {p}");
             }
@@ -290,7 +302,8 @@ mod tests {
                 "= [-1.0, 2.0]",
                 "disturbance_frequency_rad_s[0]",
             ),
-            ("= [0.0, 0.05]", "= [0.0, 20.0]", "motor_time_constant_s[1]"),
+            ("= [0.02, 0.06]", "= [0.02, 20.0]", "motor_time_constant_s[1]"),
+            ("= [0.02, 0.06]", "= [0.0, 0.06]", "motor_time_constant_s[0]"),
             ("base = \"nominal\"", "base = \"windy\"", "base"),
         ] {
             let err = edit(from, to);

@@ -184,6 +184,28 @@ impl Validate for Scenario {
         }
         c.section("vehicle", &self.vehicle)?;
         c.section("variation", &self.variation)?;
+        // The rotors' lag is integrated by the same RK4 step as the rest: a time constant below
+        // the step's stability limit (h/τ < 2.785 on the real axis) makes the rotor speeds blow
+        // up within a few steps. Require twice the limit's margin, or no lag at all.
+        let h_s = self.dt_s / f64::from(self.substeps);
+        for (field, tau) in [
+            ("vehicle.motor_time_constant_s", self.vehicle.motor_time_constant_s),
+            (
+                "variation.motor_time_constant_s",
+                self.plant_vehicle().motor_time_constant_s,
+            ),
+        ] {
+            if tau > 0.0 && tau < 0.5 * h_s {
+                return Err(c.invalid(
+                    field,
+                    format!(
+                        "must be 0 (no lag) or at least half the RK4 step dt_s / substeps \
+                         ({}), got {tau}: RK4 is unstable on a faster lag",
+                        0.5 * h_s
+                    ),
+                ));
+            }
+        }
         c.section("disturbance", &self.disturbance)?;
         c.section("reference", &self.reference)?;
         c.section("initial", &self.initial)
@@ -239,6 +261,27 @@ mod tests {
 
         let disturbance = Scenario::builtin("disturbance").unwrap();
         assert_eq!(disturbance.disturbance, Disturbance::PAPER);
+    }
+
+    #[test]
+    fn a_motor_lag_faster_than_rk4_can_follow_is_rejected() {
+        let lagged = |tau: &str| {
+            nominal_with(|t| {
+                t.replace(
+                    "motor_time_constant_s = 0.0 ",
+                    &format!("motor_time_constant_s = {tau} "),
+                )
+            })
+        };
+        assert!(lagged("0.05").is_ok() && lagged("0.001").is_ok());
+        let err = lagged("0.0002").unwrap_err();
+        assert_eq!(err.field(), Some("vehicle.motor_time_constant_s"), "{err}");
+        // With 10 substeps the step is 0.2 ms and 0.2 ms of lag is within reach.
+        let fine = nominal_with(|t| {
+            t.replace("substeps = 1", "substeps = 10")
+                .replace("motor_time_constant_s = 0.0 ", "motor_time_constant_s = 0.0002 ")
+        });
+        assert!(fine.is_ok(), "{fine:?}");
     }
 
     #[test]
