@@ -302,8 +302,16 @@ mod tests {
                 "= [-1.0, 2.0]",
                 "disturbance_frequency_rad_s[0]",
             ),
-            ("= [0.02, 0.06]", "= [0.02, 20.0]", "motor_time_constant_s[1]"),
-            ("= [0.02, 0.06]", "= [0.0, 0.06]", "motor_time_constant_s[0]"),
+            (
+                "= [0.02, 0.06]",
+                "= [0.02, 20.0]",
+                "motor_time_constant_s[1]",
+            ),
+            (
+                "= [0.02, 0.06]",
+                "= [0.0, 0.06]",
+                "motor_time_constant_s[0]",
+            ),
             ("base = \"nominal\"", "base = \"windy\"", "base"),
         ] {
             let err = edit(from, to);

@@ -189,7 +189,10 @@ impl Validate for Scenario {
         // up within a few steps. Require twice the limit's margin, or no lag at all.
         let h_s = self.dt_s / f64::from(self.substeps);
         for (field, tau) in [
-            ("vehicle.motor_time_constant_s", self.vehicle.motor_time_constant_s),
+            (
+                "vehicle.motor_time_constant_s",
+                self.vehicle.motor_time_constant_s,
+            ),
             (
                 "variation.motor_time_constant_s",
                 self.plant_vehicle().motor_time_constant_s,
@@ -278,8 +281,10 @@ mod tests {
         assert_eq!(err.field(), Some("vehicle.motor_time_constant_s"), "{err}");
         // With 10 substeps the step is 0.2 ms and 0.2 ms of lag is within reach.
         let fine = nominal_with(|t| {
-            t.replace("substeps = 1", "substeps = 10")
-                .replace("motor_time_constant_s = 0.0 ", "motor_time_constant_s = 0.0002 ")
+            t.replace("substeps = 1", "substeps = 10").replace(
+                "motor_time_constant_s = 0.0 ",
+                "motor_time_constant_s = 0.0002 ",
+            )
         });
         assert!(fine.is_ok(), "{fine:?}");
     }
