@@ -198,9 +198,23 @@ fn a_second_publisher_on_the_loops_topics_is_refused() {
 
 #[test]
 fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
-    // The paper's printed ASTSMC gains diverge on the corrected model (docs/model.md).
+    // A gust of up to 100 m/s² along x: no 30°-tilt position loop can hold against it, and the
+    // vehicle is blown more than 20 m off its reference within the flight.
     let domain = unique_domain("envelope");
     let dir = tempfile::tempdir().unwrap();
+    let gale = dir.path().join("gale.toml");
+    let text =
+        std::fs::read_to_string(quadloop_tests::workspace().join("scenarios/disturbance.toml"))
+            .unwrap()
+            .replace(
+                "linear_m_s2 = [1.0, 1.0, 1.0]",
+                "linear_m_s2 = [50.0, 0.0, 0.0]",
+            );
+    assert!(
+        text.contains("[50.0, 0.0, 0.0]"),
+        "the disturbance line moved"
+    );
+    std::fs::write(&gale, text).unwrap();
     let out = dir.path().join("run");
     let mut p = Processes::default();
     p.spawn(
@@ -208,8 +222,10 @@ fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
         &mut launch(&[
             "--domain",
             &domain,
-            "--gains",
-            "paper",
+            "--scenario",
+            gale.to_str().unwrap(),
+            "--duration",
+            "5",
             "--lockstep",
             "--out",
             out.to_str().unwrap(),
@@ -217,16 +233,7 @@ fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
     );
     let o = p.output("launch", LAUNCH_TIMEOUT);
     let s = summary(&out);
-    let first = &s["reasons"][0];
-    assert!(
-        first["kind"] == "left_envelope" || first["kind"] == "non_finite_state",
-        "{}",
-        s["reasons"]
-    );
-    let code = if first["kind"] == "left_envelope" {
-        6
-    } else {
-        5
-    };
-    assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
+    assert_eq!(s["reasons"][0]["kind"], "left_envelope", "{}", s["reasons"]);
+    assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
+    assert_eq!(s["verdict"], "corrupted");
 }

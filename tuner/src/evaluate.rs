@@ -143,5 +143,9 @@ pub fn write_evaluation(
     }
     written.extend([json, gains]);
     written.extend(report::write_figures(dir, &figures)?);
+    written.extend(plots::render_3d(
+        &report::trajectory_figure(&format!("{label}: trajectory"), &runs),
+        &dir.join(format!("{stem}-trajectory")),
+    )?);
     Ok(written)
 }

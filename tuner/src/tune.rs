@@ -13,7 +13,6 @@ use crate::TunerError;
 use crate::fitness::{Objective, Problem, Target};
 use crate::paper::{Paper, PsoRow};
 use crate::pso::{self, BatchEvaluator, Bounds, IterationStats, PsoConfig, PsoResult};
-use runner::fly;
 
 /// One PSO run and how long it took.
 #[derive(Debug, Clone, Serialize)]
@@ -81,7 +80,7 @@ pub fn run<E: BatchEvaluator>(
     Ok(Tuning {
         config: *config,
         objective: problem.objective,
-        scenario: problem.scenario.name.clone(),
+        scenario: problem.scenarios.to_string(),
         evaluator: evaluator_name.to_string(),
         bounds,
         result,
@@ -110,9 +109,9 @@ pub fn write(dir: &Path, problem: &Problem, tuning: &Tuning) -> Result<Vec<PathB
     .map_err(TunerError::io(&json))?;
     let figure = convergence_figure(
         &format!(
-            "PSO of the {} gains on `{}`",
+            "PSO of the {} gains on {}",
             problem.objective.target.name(),
-            problem.scenario.name
+            problem.scenarios
         ),
         &[(
             format!("{} particles", tuning.config.particles),
@@ -178,17 +177,17 @@ pub fn gains_table(problem: &Problem, tuning: &Tuning, paper: &Gains) -> String 
     }
     let mut out = table.text();
     let score = |g: &controller::gains::AstsmcGains| {
-        let r = fly(&problem.scenario, &Gains::Astsmc(*g), &mut ());
-        (problem.objective.of(&r), r.failed())
+        let x = target.vector(g);
+        (problem.fitness(&x), problem.diverges(&x))
     };
     let (t, _) = score(&tuned);
     let (d, _) = score(&problem.base);
     let (p, p_failed) = score(&paper);
     let _ = writeln!(
         out,
-        "objective (eq. {}) on `{}`: tuned {t:.5}, default {d:.5} ({:+.2} %), paper's gains {}",
+        "objective (eq. {}) on {}: tuned {t:.5}, default {d:.5} ({:+.2} %), paper's gains {}",
         if target == Target::Attitude { 36 } else { 35 },
-        problem.scenario.name,
+        problem.scenarios,
         100.0 * (t - d) / d,
         if p_failed {
             "diverge".to_string()
@@ -260,22 +259,21 @@ mod tests {
     /// swarms never end worse than the base gains they start from.
     #[test]
     fn tuning_never_ends_worse_than_the_base_gains() {
-        let Gains::Astsmc(base) = Gains::load(TUNED, None).unwrap() else {
-            unreachable!()
-        };
+        let base =
+            crate::fitness::astsmc(&Gains::load(TUNED, None).unwrap()).expect("ASTSMC gains");
         let scenario = Scenario::builtin("nominal")
             .unwrap()
             .with_duration(2.0)
             .unwrap();
         for target in [Target::Attitude, Target::Position] {
-            let problem = Problem {
-                scenario: scenario.clone(),
+            let problem = Problem::on(
+                scenario.clone(),
                 base,
-                objective: Objective {
+                Objective {
                     target,
                     effort_weight: 0.0,
                 },
-            };
+            );
             let f_base = problem.fitness(&start(&problem));
             for seed in 0..4 {
                 let config = PsoConfig {
