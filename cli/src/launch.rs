@@ -18,6 +18,8 @@ const FINISH_TIMEOUT_NS: u64 = 10_000_000_000;
 #[derive(Debug, Clone)]
 pub struct LaunchConfig {
     pub domain: Domain,
+    /// What flies, for the opening line (`astsmc on nominal, wait predictive`).
+    pub description: String,
     /// Where `plant`, `controller` and `monitor` are.
     pub bin_dir: PathBuf,
     /// The run's directory; created if missing, must be writable.
@@ -109,7 +111,8 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
         link_latest(dir, &config.out_dir);
     }
     eprintln!(
-        "launch: domain '{}', output in {}",
+        "launch: {}, domain '{}'; output in {}",
+        config.description,
         config.domain.name(),
         config.out_dir.display()
     );

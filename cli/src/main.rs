@@ -143,6 +143,13 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
             (a.runs.join(stamp), Some(a.runs.clone()))
         }
     };
+    let description = format!(
+        "{} on {}, wait {}{}",
+        a.controller,
+        a.scenario,
+        a.wait,
+        if a.lockstep { ", lockstep" } else { "" }
+    );
     let mut plant = vec![
         "--scenario".to_string(),
         a.scenario.clone(),
@@ -188,6 +195,7 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     }
     Ok(LaunchConfig {
         domain,
+        description,
         bin_dir,
         out_dir,
         latest_link_in,

@@ -52,7 +52,9 @@ fn realtime_flight_of_two_seconds() {
     // Complete: it parses into the documented schema, every field present.
     let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
     let s: monitor::Summary = serde_json::from_str(&text).expect("summary.json has every field");
-    assert_eq!(s.schema, "quadloop.summary.v1");
+    assert_eq!(s.schema, "quadloop.summary.v2");
+    assert_eq!((s.verdict.as_str(), s.reasons.len()), ("clean", 0));
+    assert_eq!(s.unaccounted, 0);
     assert_eq!(s.domain, *domain);
     assert_eq!(
         (s.mode.as_str(), s.ended_by.as_str()),

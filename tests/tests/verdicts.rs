@@ -88,12 +88,14 @@ fn a_frozen_plant_flies_its_missed_periods_on_the_failsafe_and_the_launch_says_s
         .collect();
     assert_eq!(kinds, ["unexpected_failsafe"], "{}", s["reasons"]);
     let events = s["events"].as_array().unwrap();
-    let stall = events
+    // The longest stall is the hold (a busy machine adds short ones of its own).
+    let ticks = events
         .iter()
-        .find(|e| e["kind"] == "plant_stalled")
+        .filter(|e| e["kind"] == "plant_stalled")
+        .filter_map(|e| e["ticks"].as_u64())
+        .max()
         .expect("a plant_stalled event");
     // About 500 periods of a 1 s hold at 2 ms; the scheduler adds to a hold, never removes.
-    let ticks = stall["ticks"].as_u64().unwrap();
     assert!((450..=1000).contains(&ticks), "stalled {ticks} ticks");
     assert!(
         events

@@ -67,6 +67,9 @@ struct Watch {
     /// Live nodes and deaths of the watched processes at the last look.
     processes: [(u32, u64); WATCHED.len()],
     judge: Judge,
+    /// The plant runs seen lately (a ring): a command for none of them is foreign.
+    runs_seen: [u64; 8],
+    runs_seen_next: usize,
 }
 
 /// How often the monitor reads which processes are alive.
@@ -136,6 +139,8 @@ impl Watch {
             );
         }
         if new_run {
+            self.runs_seen[self.runs_seen_next % self.runs_seen.len()] = h.run_id;
+            self.runs_seen_next += 1;
             self.first_stamp_ns = h.publish_stamp_ns;
             self.event(h.sim_time_s, EventKind::PlantRun { run_id: h.run_id });
             self.recovering_since_s = Some(h.sim_time_s);
@@ -215,7 +220,8 @@ impl Watch {
             .response
             .record(h.publish_stamp_ns.saturating_sub(h.state_stamp_ns));
         let current = self.run_id();
-        if self.last_state.is_some_and(|s| s.header.run_id != h.run_id) {
+        // A command for a run that ended since (a restarted plant) is stale, not foreign.
+        if self.last_state.is_some() && (h.run_id == 0 || !self.runs_seen.contains(&h.run_id)) {
             self.judge.flag(Corruption::ForeignSamples, || {
                 format!("a command for run {} during run {}", h.run_id, current)
             });
