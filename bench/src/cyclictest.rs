@@ -1,6 +1,7 @@
-//! The machine's floor: cyclictest's wake-up latency on the pipeline's period, SCHED_OTHER like
-//! the pipeline's default, so that the loop's jitter and misses can be set against what any
-//! periodic process on this machine gets.
+//! The machine's floor: cyclictest's wake-up latency on the pipeline's period, under the
+//! scheduling policy of the case it is set against (SCHED_FIFO at the loop's priority, or
+//! SCHED_OTHER), so that the loop's jitter and misses can be compared with what any periodic
+//! process with the same settings gets on this machine.
 
 use std::fs::File;
 use std::path::Path;
@@ -36,9 +37,15 @@ pub struct Wakeups {
     pub late_share: f64,
 }
 
-/// Runs `cyclictest -m -i 2000 -D <seconds> -q -h 10000`, its output kept in `out`.
-pub fn run(seconds: u64, out: &Path, stop: &Stop) -> Result<Wakeups, BenchError> {
-    let args = [
+/// Runs `cyclictest -m -i 2000 -D <seconds> -q -h 10000`, with `-p <priority>` for SCHED_FIFO,
+/// its output kept in `out`.
+pub fn run(
+    seconds: u64,
+    fifo_priority: Option<u8>,
+    out: &Path,
+    stop: &Stop,
+) -> Result<Wakeups, BenchError> {
+    let mut args = vec![
         "-m".to_string(),
         "-i".into(),
         "2000".into(),
@@ -48,6 +55,9 @@ pub fn run(seconds: u64, out: &Path, stop: &Stop) -> Result<Wakeups, BenchError>
         "-h".into(),
         HISTOGRAM_US.to_string(),
     ];
+    if let Some(p) = fifo_priority {
+        args.extend(["-p".to_string(), p.to_string()]);
+    }
     let command = format!("cyclictest {}", args.join(" "));
     // To a file, not a pipe: the histogram is 140 kB, more than a pipe holds, and cyclictest
     // writes it all at the end.

@@ -17,9 +17,12 @@ pub struct EchoConfig {
 }
 
 pub fn run(config: &EchoConfig) -> Result<(), BenchError> {
+    // Holding /dev/cpu_dma_latency (system-wide, so for the initiator too) as plant and
+    // controller do by default: an event wake-up is then what the pipeline pays for one.
     let (_rt, warnings) = rt::RtOptions {
         cpu: config.cpu,
         timer_slack_ns: Some(1),
+        no_idle_states: true,
         ..rt::RtOptions::default()
     }
     .apply();

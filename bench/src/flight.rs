@@ -80,16 +80,37 @@ pub struct FlightCpu {
     pub monitor: ProcessCpu,
 }
 
-/// Flies `seconds` of the nominal scenario under `settings` on `domain`, the processes' files
-/// in `dir`, and returns the monitor's summary and what each process cost.
+/// How a flight keeps time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The 2 ms clock, for this long.
+    RealTime { seconds: u64 },
+    /// No clock: the scenario's whole episode as fast as the bus allows.
+    Lockstep,
+}
+
+impl Mode {
+    /// An upper bound of the flight itself, s.
+    fn seconds(self) -> u64 {
+        match self {
+            Mode::RealTime { seconds } => seconds,
+            Mode::Lockstep => 10,
+        }
+    }
+}
+
+/// Flies the nominal scenario under `settings` on `domain` (`mode`: real time for some seconds,
+/// or the whole episode in lockstep), the processes' files in `dir`, and returns the monitor's
+/// summary and what each process cost.
 pub fn fly(
     bins: &Binaries,
     settings: &Settings,
     domain: &Domain,
     dir: &Path,
-    seconds: u64,
+    mode: Mode,
     stop: &Stop,
 ) -> Result<(Summary, FlightCpu), BenchError> {
+    let seconds = mode.seconds();
     std::fs::create_dir_all(dir).map_err(BenchError::io(format!("creating {}", dir.display())))?;
     domain::clean(domain)?;
     let load_log = dir.join("stress-ng.log");
@@ -100,7 +121,7 @@ pub fn fly(
     } else {
         None
     };
-    let flown = fly_processes(bins, settings, domain, dir, seconds, stop);
+    let flown = fly_processes(bins, settings, domain, dir, mode, stop);
     let unloaded = load.map_or(Ok(()), |l| l.stop(&load_log));
     let cleaned = domain::clean(domain);
     let cpu = flown?;
@@ -121,9 +142,10 @@ fn fly_processes(
     settings: &Settings,
     domain: &Domain,
     dir: &Path,
-    seconds: u64,
+    mode: Mode,
     stop: &Stop,
 ) -> Result<FlightCpu, BenchError> {
+    let seconds = mode.seconds();
     let d = domain.name();
     let loop_args = settings.loop_args();
     let mut monitor = Command::new(&bins.monitor);
@@ -145,7 +167,10 @@ fn fly_processes(
     let mut plant = Command::new(&bins.plant);
     plant
         .args(["--domain", d, "--scenario", "nominal", "--await-monitor"])
-        .args(["--duration", &seconds.to_string()])
+        .args(match mode {
+            Mode::RealTime { seconds } => vec!["--duration".to_string(), seconds.to_string()],
+            Mode::Lockstep => vec!["--lockstep".to_string()],
+        })
         .args(&loop_args)
         .args(cpu_args(settings.cpu(PLANT_CPU)));
     // In the launch script's order; the plant flies once iceoryx2 shows it the other two.

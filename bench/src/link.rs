@@ -118,7 +118,7 @@ pub trait Link<O, I> {
 pub struct IceoryxLink<O: Payload, I: Payload> {
     outbox: Outbox<O>,
     inbox: Inbox<I>,
-    waiter: Waiter,
+    waiter: std::cell::RefCell<Waiter>,
     _bus: Bus,
 }
 
@@ -132,7 +132,7 @@ impl<O: Payload, I: Payload> IceoryxLink<O, I> {
         Ok(IceoryxLink {
             outbox: bus.outbox()?,
             inbox: bus.inbox(Depth::Latest)?,
-            waiter: Waiter::new(strategy, 0, 0),
+            waiter: std::cell::RefCell::new(Waiter::new(strategy, 0, 0)),
             _bus: bus,
         })
     }
@@ -147,13 +147,16 @@ impl<O: Payload, I: Payload> Link<O, I> for IceoryxLink<O, I> {
 
     #[inline]
     fn recv(&self, deadline_ns: u64) -> Result<Option<I>, BenchError> {
-        Ok(self.waiter.wait(&self.inbox, deadline_ns, |_| true)?)
+        Ok(self
+            .waiter
+            .borrow_mut()
+            .wait(&self.inbox, deadline_ns, |_| true)?)
     }
 
     /// A spinning reader leaves the publisher's notifications unread; empty the event socket as
     /// the pipeline does, so it never fills.
     fn tidy(&self) -> Result<(), BenchError> {
-        Ok(self.waiter.tidy(&self.inbox)?)
+        Ok(self.waiter.borrow().tidy(&self.inbox)?)
     }
 }
 

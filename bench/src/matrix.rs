@@ -3,8 +3,34 @@
 use bus::WaitStrategy;
 use serde::Serialize;
 
-/// SCHED_FIFO priority of plant and controller when FIFO is on (the monitor stays SCHED_OTHER).
-pub const FIFO_PRIORITY: u8 = 80;
+/// How plant and controller are scheduled in a case (the monitor stays SCHED_OTHER).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Policy {
+    /// No `--rt-priority`: the processes' default, SCHED_FIFO at `rt::LOOP_PRIORITY` where
+    /// permitted (memory locked), SCHED_OTHER where not.
+    Auto,
+    /// `--rt-priority 0`: SCHED_OTHER, the default before SCHED_FIFO became one.
+    Other,
+}
+
+impl Policy {
+    fn name(self) -> &'static str {
+        match self {
+            Policy::Auto => "auto",
+            Policy::Other => "other",
+        }
+    }
+
+    /// The SCHED_FIFO priority this policy gets on this machine (`None`: SCHED_OTHER), which is
+    /// also what cyclictest runs at for the floor the case is set against.
+    pub fn fifo_priority(self) -> Option<u8> {
+        match self {
+            Policy::Auto => rt::Scheduling::Auto.resolve(),
+            Policy::Other => None,
+        }
+    }
+}
 /// Where pinned plant and controller run (the launch script's choice).
 pub const PLANT_CPU: usize = 0;
 pub const CONTROLLER_CPU: usize = 1;
@@ -18,8 +44,7 @@ pub struct Settings {
     pub pinned: bool,
     /// Timer slack lowered to 1 ns (the processes' default) rather than kept at 50 µs.
     pub low_timer_slack: bool,
-    /// SCHED_FIFO at [`FIFO_PRIORITY`] rather than SCHED_OTHER.
-    pub fifo: bool,
+    pub policy: Policy,
     /// stress-ng running beside the flight.
     pub loaded: bool,
     /// Plant and controller hold `/dev/cpu_dma_latency` at 0 (`--no-idle-states`).
@@ -35,7 +60,7 @@ impl Settings {
         wait: WaitStrategy::Predictive,
         pinned: true,
         low_timer_slack: true,
-        fifo: false,
+        policy: Policy::Auto,
         loaded: false,
         no_idle_states: true,
     };
@@ -48,7 +73,7 @@ impl Settings {
         }
     }
 
-    /// A name that is also the case's directory, e.g. `predictive-pinned-slack1ns-other-idle`.
+    /// A name that is also the case's directory, e.g. `predictive-pinned-slack1ns-auto-idle`.
     pub fn name(&self) -> String {
         let mut parts = vec![
             self.wait.name(),
@@ -58,7 +83,7 @@ impl Settings {
             } else {
                 "slack50us"
             },
-            if self.fifo { "fifo" } else { "other" },
+            self.policy.name(),
             self.machine(),
         ];
         if !self.no_idle_states {
@@ -75,8 +100,8 @@ impl Settings {
     /// the same).
     pub fn loop_args(&self) -> Vec<String> {
         let mut args = vec!["--wait".to_string(), self.wait.name().to_string()];
-        if self.fifo {
-            args.extend(["--rt-priority".into(), FIFO_PRIORITY.to_string()]);
+        if self.policy == Policy::Other {
+            args.extend(["--rt-priority".into(), "0".into()]);
         }
         if !self.low_timer_slack {
             args.push("--keep-timer-slack".into());
@@ -92,8 +117,9 @@ impl Settings {
     }
 }
 
-/// Every combination of wait strategy, pinning, timer slack, scheduling policy and machine
-/// state (48), and the default settings with idle states allowed, grouped by machine state.
+/// Every combination of wait strategy, pinning, timer slack, scheduling policy (the default and
+/// SCHED_OTHER) and machine state (48), and the default settings with idle states allowed,
+/// grouped by machine state.
 pub fn full() -> Vec<Settings> {
     let mut all = Vec::new();
     for loaded in [false, true] {
@@ -104,12 +130,12 @@ pub fn full() -> Vec<Settings> {
         ] {
             for pinned in [true, false] {
                 for low_timer_slack in [true, false] {
-                    for fifo in [false, true] {
+                    for policy in [Policy::Auto, Policy::Other] {
                         let s = Settings {
                             wait,
                             pinned,
                             low_timer_slack,
-                            fifo,
+                            policy,
                             loaded,
                             no_idle_states: true,
                         };
@@ -125,12 +151,17 @@ pub fn full() -> Vec<Settings> {
     all
 }
 
-/// The default settings idle and loaded, with idle states allowed, with SCHED_FIFO under load,
-/// and the other two wait strategies.
+/// The default settings idle and loaded, each beside SCHED_OTHER (the old default), with idle
+/// states allowed, and the other two wait strategies.
 pub fn quick() -> Vec<Settings> {
     let d = Settings::DEFAULT;
+    let other = |s: Settings| Settings {
+        policy: Policy::Other,
+        ..s
+    };
     vec![
         d,
+        other(d),
         allow_idle_states(),
         Settings {
             wait: WaitStrategy::Event,
@@ -141,10 +172,7 @@ pub fn quick() -> Vec<Settings> {
             ..d
         },
         Settings::default_on(true),
-        Settings {
-            fifo: true,
-            ..Settings::default_on(true)
-        },
+        other(Settings::default_on(true)),
     ]
 }
 
@@ -174,8 +202,22 @@ mod tests {
     #[test]
     fn the_default_case_passes_what_the_launch_script_passes() {
         let d = Settings::DEFAULT;
-        assert_eq!(d.name(), "predictive-pinned-slack1ns-other-idle");
+        assert_eq!(d.name(), "predictive-pinned-slack1ns-auto-idle");
         assert_eq!(d.loop_args(), ["--wait", "predictive", "--no-idle-states"]);
+        let other = Settings {
+            policy: Policy::Other,
+            ..d
+        };
+        assert_eq!(
+            other.loop_args(),
+            [
+                "--wait",
+                "predictive",
+                "--rt-priority",
+                "0",
+                "--no-idle-states"
+            ]
+        );
         assert_eq!(d.cpu(PLANT_CPU), Some(0));
     }
 }

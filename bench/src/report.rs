@@ -33,6 +33,11 @@ pub struct Report {
     pub targets: Vec<Target>,
 }
 
+/// What a figure of `monitor::LatencyHistogram` means, for the reports.
+const RESOLUTION: &str = "Figures are `monitor::LatencyHistogram` values: HdrHistogram in ns, \
+    1 ns to 10 s with 3 significant digits, so each is within 0.1 % of what was measured (a \
+    2.05 µs figure lies between 2.048 and 2.050 µs).";
+
 /// The transports the others are set against.
 const REFERENCES: [&str; 2] = ["iceoryx2-poll", "iceoryx2-event"];
 
@@ -162,9 +167,7 @@ pub fn transport(
     }
     let _ = writeln!(
         md,
-        "\nFigures are the upper edges of `monitor::LatencyHistogram`'s buckets, which are \
-         512 ns wide below 1 ms (its lowest discernible value is 1 µs).\n\n\
-         ![round trip by percentile](transport-percentiles.png)\n"
+        "\n{RESOLUTION}\n\n![round trip by percentile](transport-percentiles.png)\n"
     );
     targets_md(&mut md, &targets);
 
@@ -289,7 +292,8 @@ pub fn pipeline(
         let w = &f.wakeups;
         let _ = writeln!(
             md,
-            "| *cyclictest wake-up latency, {} machine* | | | | | {} | {} | {} | {} late > 1 ms | | | | | | |",
+            "| *cyclictest wake-up latency, {}, {} machine* | | | | | {} | {} | {} | {} late > 1 ms | | | | | | |",
+            f.policy(),
             f.machine,
             floor_us(w.p50_us),
             floor_us(w.p99_us),
@@ -297,21 +301,39 @@ pub fn pipeline(
             percent(w.late_share)
         );
     }
+    let t = &run.transport;
     let _ = writeln!(
         md,
-        "\ncyclictest (`{}`, SCHED_OTHER, one thread; it holds `/dev/cpu_dma_latency` at 0 like \
+        "\nThe iceoryx2 round trip between two processes in this run (the transport benchmark's \
+         code, 20 000 polling and 5 000 event round trips): polling p50 {}, p99 {}; event \
+         wake-ups p50 {}, p99 {}, so one event hop (a kernel wake-up) costs about {} at p50.\n\n{RESOLUTION}",
+        us(t.polling_ns.p50),
+        us(t.polling_ns.p99),
+        us(t.event_ns.p50),
+        us(t.event_ns.p99),
+        us(t.event_ns.p50 / 2)
+    );
+    let _ = writeln!(
+        md,
+        "\ncyclictest (`{} [-p N]`, one thread, under each case's policy: `-p {}` where the \
+         default resolves to SCHED_FIFO; it holds `/dev/cpu_dma_latency` at 0 like \
          `--no-idle-states`), wake-up latency:\n\n\
-         | machine | p50 | p90 | p99 | p99.9 | max | late > 1 ms |\n\
-         |---|---:|---:|---:|---:|---:|---:|",
-        run.cyclictest
-            .first()
-            .map_or("cyclictest", |f| f.wakeups.command.as_str())
+         | policy | machine | p50 | p90 | p99 | p99.9 | max | late > 1 ms |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|",
+        run.cyclictest.first().map_or("cyclictest", |f| f
+            .wakeups
+            .command
+            .split(" -p")
+            .next()
+            .unwrap_or("")),
+        rt::LOOP_PRIORITY
     );
     for f in &run.cyclictest {
         let w = &f.wakeups;
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} ({} of {}) |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} ({} of {}) |",
+            f.policy(),
             f.machine,
             floor_us(w.p50_us),
             floor_us(w.p90_us),
@@ -324,6 +346,9 @@ pub fn pipeline(
         );
     }
     md.push('\n');
+    if let Some(l) = &run.lockstep {
+        lockstep_md(&mut md, l, &run.transport);
+    }
     for (file, alt) in [
         (
             "pipeline-jitter.png",
@@ -352,13 +377,15 @@ pub fn pipeline(
         })
         .collect();
     let value = json!({
-        "schema": "quadloop.bench.pipeline.v1",
+        "schema": "quadloop.bench.pipeline.v2",
         "machine": machine,
         "command": command,
         "config": run.config,
         "load": run.load,
         "cyclictest_late_us": cyclictest::LATE_US,
         "cyclictest": run.cyclictest,
+        "transport": run.transport,
+        "lockstep": run.lockstep,
         "cases": cases,
         "targets": targets,
     });
@@ -399,10 +426,43 @@ fn case_row(case: &CaseResult, run: &PipelineRun) -> String {
     )
 }
 
+fn lockstep_md(
+    md: &mut String,
+    l: &crate::pipeline::Lockstep,
+    t: &crate::pipeline::TransportFloor,
+) {
+    let ms = |s: f64| format!("{:.1} ms", s * 1e3);
+    let list = |v: &[f64]| v.iter().map(|&s| ms(s)).collect::<Vec<_>>().join(", ");
+    let _ = writeln!(
+        md,
+        "### Lockstep\n\nThe nominal 10 s episode ({} periods) in lockstep with the default \
+         settings, {} flights on the idle machine. Wall time from the first state to the last \
+         (the monitor's `wall_time_s`): {}; median **{}**. Floor: {} periods x the polling round \
+         trip's p50 ({}) + the same episode computed in process by `runner::fly` ({}) = {}; the \
+         median is **{}** of it. CPU time over each process's whole life ({}, start-up and \
+         readiness wait included): plant {}, controller {}.\n",
+        l.periods,
+        l.wall_s.len(),
+        list(&l.wall_s),
+        ms(l.median_wall_s),
+        l.periods,
+        us(t.polling_ns.p50),
+        ms(l.compute_s),
+        ms(l.floor_s),
+        times(Some(l.ratio)),
+        list(&l.life_s),
+        list(&l.cpu_plant_s),
+        list(&l.cpu_controller_s),
+    );
+    for e in &l.errors {
+        let _ = writeln!(md, "- a lockstep flight failed: {e}");
+    }
+}
+
 /// A case's jitter p99.9 over cyclictest's p99.9, and its miss rate over cyclictest's share of
-/// wake-ups late by more than 1 ms, on the same machine state.
+/// wake-ups late by more than 1 ms, on the same machine state under the same policy.
 fn against_floor(case: &CaseResult, run: &PipelineRun) -> (Option<f64>, Option<f64>) {
-    let (Some(s), Some(w)) = (&case.summary, run.floor(case.settings.machine())) else {
+    let (Some(s), Some(w)) = (&case.summary, run.floor(&case.settings)) else {
         return (None, None);
     };
     let jitter = (w.p999_us > 0).then(|| s.period_jitter_ns.p999 as f64 / (w.p999_us as f64 * 1e3));
@@ -412,15 +472,14 @@ fn against_floor(case: &CaseResult, run: &PipelineRun) -> (Option<f64>, Option<f
 
 fn pipeline_targets(run: &PipelineRun) -> Vec<Target> {
     let mut targets = Vec::new();
+    let poll = run.transport.polling_ns.p50;
     for loaded in [false, true] {
         let settings = Settings::default_on(loaded);
         let Some(case) = run.case(&settings) else {
             continue;
         };
         let on = format!("default case, {} machine", settings.machine());
-        let (Some(s), Some(cpu), Some(w)) =
-            (&case.summary, &case.cpu, run.floor(settings.machine()))
-        else {
+        let (Some(s), Some(cpu), Some(w)) = (&case.summary, &case.cpu, run.floor(&settings)) else {
             targets.push(Target {
                 target: format!("pipeline targets ({on})"),
                 measured: format!(
@@ -431,16 +490,25 @@ fn pipeline_targets(run: &PipelineRun) -> Vec<Target> {
             });
             continue;
         };
-        let (jitter, misses) = against_floor(case, run);
+        let (jitter999, misses) = against_floor(case, run);
+        let jitter99 =
+            (w.p99_us > 0).then(|| s.period_jitter_ns.p99 as f64 / (w.p99_us as f64 * 1e3));
         let busiest = cpu.plant.share.max(cpu.controller.share);
+        let rt50 = s.latency_ns.p50 as f64 / poll.max(1) as f64;
+        let per_sample = s.plant_heap_allocations as f64 / s.state.published.max(1) as f64;
         targets.extend([
             Target {
-                target: format!("predictive wait, round-trip p50 ≤ 5 µs ({on})"),
-                measured: us(s.latency_ns.p50),
-                met: s.latency_ns.p50 <= 5_000,
+                target: format!("round-trip p50 ≤ 2× the polling round trip's p50 ({on})"),
+                measured: format!(
+                    "{} vs {}: {}",
+                    us(s.latency_ns.p50),
+                    us(poll),
+                    times(Some(rt50))
+                ),
+                met: rt50 <= 2.0,
             },
             Target {
-                target: format!("predictive wait, round-trip p99 ≤ 50 µs ({on})"),
+                target: format!("round-trip p99 ≤ 50 µs ({on})"),
                 measured: us(s.latency_ns.p99),
                 met: s.latency_ns.p99 <= 50_000,
             },
@@ -454,14 +522,24 @@ fn pipeline_targets(run: &PipelineRun) -> Vec<Target> {
                 met: busiest <= 0.10,
             },
             Target {
+                target: format!("period jitter p99 within 1.5× cyclictest's p99 ({on})"),
+                measured: format!(
+                    "{} vs {}: {}",
+                    us(s.period_jitter_ns.p99),
+                    floor_us(w.p99_us),
+                    times(jitter99)
+                ),
+                met: jitter99.map_or(s.period_jitter_ns.p99 < 1_000, |r| r <= 1.5),
+            },
+            Target {
                 target: format!("period jitter p99.9 within 1.5× cyclictest's p99.9 ({on})"),
                 measured: format!(
                     "{} vs {}: {}",
                     us(s.period_jitter_ns.p999),
                     floor_us(w.p999_us),
-                    times(jitter)
+                    times(jitter999)
                 ),
-                met: jitter.is_some_and(|r| r <= 1.5),
+                met: jitter999.is_some_and(|r| r <= 1.5),
             },
             Target {
                 target: format!(
@@ -474,7 +552,36 @@ fn pipeline_targets(run: &PipelineRun) -> Vec<Target> {
                 ),
                 met: misses.map_or(s.deadline_miss_rate == 0.0, |r| r <= 1.0),
             },
+            Target {
+                target: format!("0 heap allocations per published sample ({on})"),
+                measured: format!(
+                    "plant {per_sample:.3} per state ({} for {}), controller {} in the loop{}",
+                    s.plant_heap_allocations,
+                    s.state.published,
+                    s.controller_heap_allocations,
+                    if per_sample > 0.0 {
+                        "; iceoryx2 0.10 allocates one Rc per loaned sample and offers no \
+                         publish path without it (docs/pipeline.md, Heap allocations)"
+                    } else {
+                        ""
+                    }
+                ),
+                met: s.plant_heap_allocations == 0,
+            },
         ]);
+    }
+    if let Some(l) = &run.lockstep {
+        targets.push(Target {
+            target: "lockstep 10 s episode within 2× of (5000 × polling round trip + compute)"
+                .into(),
+            measured: format!(
+                "{:.1} ms vs {:.1} ms: {}",
+                l.median_wall_s * 1e3,
+                l.floor_s * 1e3,
+                times(Some(l.ratio))
+            ),
+            met: l.ratio <= 2.0,
+        });
     }
     targets
 }
@@ -603,8 +710,13 @@ mod tests {
                 quick: true,
             },
             load: "",
+            transport: crate::pipeline::TransportFloor {
+                polling_ns: Default::default(),
+                event_ns: Default::default(),
+            },
             cyclictest: Vec::new(),
             cases: Vec::new(),
+            lockstep: None,
         };
         let case = CaseResult {
             name: "x".into(),

@@ -69,11 +69,7 @@ pub fn run(config: &TransportConfig, stop: &Stop) -> Result<Vec<TransportResult>
         );
         // A thread of its own, so that pinning it and lowering its timer slack leave the rest
         // of the bench (and what it starts later) alone.
-        let result = std::thread::scope(|s| {
-            s.spawn(|| measure(t, config, stop))
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-        })?;
+        let result = measure_one(t, config, stop)?;
         let p = &result.round_trip_ns;
         eprintln!(
             "  round trip p50 {:.2} µs, p99 {:.2} µs, max {:.1} µs; CPU initiator {:.0} %, echo {:.0} %",
@@ -86,6 +82,19 @@ pub fn run(config: &TransportConfig, stop: &Stop) -> Result<Vec<TransportResult>
         results.push(result);
     }
     Ok(results)
+}
+
+/// Measures one transport, in a thread of its own (see [`run`]).
+pub fn measure_one(
+    t: Transport,
+    config: &TransportConfig,
+    stop: &Stop,
+) -> Result<TransportResult, BenchError> {
+    std::thread::scope(|s| {
+        s.spawn(|| measure(t, config, stop))
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
 }
 
 fn measure(

@@ -158,7 +158,7 @@ pub fn run(
     let trajectory = Trajectory::new(config.scenario.reference);
     let dt = config.scenario.dt_s;
     let period_ns = (dt * 1e9).round() as u64;
-    let mut waiter = config.waiter;
+    let mut waiter = config.waiter.clone();
     let mut arrivals = ArrivalPredictor::default();
     let mut last: Option<(u64, u64)> = None;
     let mut report = ControllerReport::default();

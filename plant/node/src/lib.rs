@@ -33,6 +33,10 @@ pub struct PlantConfig {
     /// Lockstep only: how long to wait for a command before giving up the run.
     pub lockstep_timeout_ns: u64,
     pub waiter: Waiter,
+    /// Real time: the plant wakes up to this long before each deadline and spins to it (the
+    /// lead is the 99th percentile of its own wake-up lateness plus a margin, up to this); 0
+    /// sleeps to the deadline itself. See `fly`.
+    pub wake_lead_ns: u64,
     /// Wait for the monitor (subscribed to both topics) as well as the controller before flying.
     pub await_monitor: bool,
     pub ready_timeout: Duration,
@@ -119,6 +123,9 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
 /// How often the controller's liveness is read from iceoryx2's node list.
 const WATCH_EVERY: Duration = Duration::from_millis(20);
 
+/// Added to the precise sleep's lead: the spin's first turns and the clock read.
+const WAKE_MARGIN_NS: u64 = 5_000;
+
 /// How often a serving plant looks at its stop flag while no episode is asked for.
 const IDLE_CHECK_NS: u64 = 100_000_000;
 
@@ -154,7 +161,13 @@ fn fly(
     let mut report = PlantReport::default();
     let (mut seq, mut tick) = (0_u64, 0_u64);
     let t0 = rt::now_ns() + period_ns;
-    let mut waiter = config.waiter;
+    let mut waiter = config.waiter.clone();
+    // The period's jitter was the kernel's: on this VM a timed wake-up is late by tens of µs at
+    // the median and by hundreds at p99 under SCHED_OTHER, and the state was stamped whenever
+    // the plant woke. Waking early by what its wake-ups have been late and spinning to the
+    // deadline puts the stamp on the deadline in all but the latest wake-ups, for about the
+    // lead's worth of CPU per period (docs/performance.md, "Where the jitter came from").
+    let mut sleeper = rt::PreciseSleeper::new(WAKE_MARGIN_NS, config.wake_lead_ns);
     let failsafe = Failsafe::new(
         &scenario.plant_vehicle(),
         FailsafeParams::gentle(scenario.initial.position_m[2]),
@@ -181,8 +194,7 @@ fn fly(
         let mut deadline = 0;
         if !config.lockstep {
             deadline = t0 + tick * period_ns;
-            rt::sleep_until_ns(deadline);
-            let wake = rt::now_ns();
+            let wake = sleeper.sleep_until_ns(deadline);
             if wake >= deadline + period_ns {
                 let behind = ((wake - deadline) / period_ns).min(steps - tick);
                 for _ in 0..behind {

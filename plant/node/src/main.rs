@@ -50,6 +50,10 @@ struct Cli {
     /// Give up if the controller (and monitor) are not on the bus after this long, s.
     #[arg(long, default_value_t = 10.0)]
     ready_timeout: f64,
+    /// Wake up to this long before each deadline and spin to it, µs (the lead is learnt from
+    /// how late the plant's wake-ups are, up to this); 0 sleeps to the deadline itself.
+    #[arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    wake_lead_us: u64,
     /// Check the arguments and the scenario, then exit without flying.
     #[arg(long)]
     check: bool,
@@ -145,6 +149,7 @@ fn configure(cli: &Cli) -> Result<PlantConfig, String> {
         handover_periods: ((cli.handover_ms * 1000) / period_us).max(1) as u32,
         lockstep_timeout_ns: 5_000_000_000,
         waiter: cli.wait.waiter(),
+        wake_lead_ns: cli.wake_lead_us * 1000,
         await_monitor: cli.await_monitor,
         ready_timeout: Duration::from_secs_f64(cli.ready_timeout),
     })
