@@ -3,9 +3,10 @@ use std::io::{self, Write};
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 
-/// Lowest discernible and highest trackable values, ns. The figures of interest run from 1 µs to
-/// 10 s; a lowest discernible value of 1 ns keeps three significant digits down to the
-/// microseconds (with 1 µs HdrHistogram's buckets would be 512 ns wide there).
+/// Lowest discernible and highest trackable values, ns. The figures of interest run from a 2 µs
+/// round trip to 10 s stalls; a lowest discernible value of 1 ns keeps three significant digits
+/// all the way down (with 1 µs HdrHistogram's buckets would be 512 ns wide below 1 ms, coarse
+/// for a 2 µs round trip). Every figure of the monitor and the bench goes through this type.
 const LOW_NS: u64 = 1;
 const HIGH_NS: u64 = 10_000_000_000;
 const SIGFIG: u8 = 3;
@@ -195,6 +196,26 @@ mod tests {
             .rfind(|l| !l.starts_with('#') && !l.trim().is_empty())
             .unwrap();
         assert!(last_row.contains("1.000000000000"), "{last_row}");
+    }
+
+    #[test]
+    fn every_value_keeps_three_significant_digits_down_to_nanoseconds() {
+        for ns in [
+            1, 7, 999, 1_000, 1_001, 2_345, 20_047, 437_123, 1_234_567, 9_876_543_210,
+        ] {
+            let mut h = LatencyHistogram::default();
+            h.record(ns);
+            let p = h.percentiles();
+            for v in [p.p50, p.min, p.max] {
+                let error = v.abs_diff(ns) as f64 / ns as f64;
+                assert!(error <= 0.001, "{ns} ns came back as {v} ns");
+            }
+        }
+        // Neighbours a nanosecond apart below 2048 ns stay apart.
+        let mut h = LatencyHistogram::default();
+        h.record(1_000);
+        h.record(1_001);
+        assert_eq!((h.percentiles().min, h.percentiles().max), (1_000, 1_001));
     }
 
     #[test]
