@@ -5,7 +5,7 @@
 //! core. The loop is periodic, so the next sample's arrival is known: [`WaitStrategy::Predictive`]
 //! sleeps on an absolute deadline until `lead` before the expected arrival, spins until `window`
 //! after it, and falls back to the event wait when the window passes. The lead is learnt: the
-//! 99th percentile of how late this process's own timed wake-ups have been, plus a margin. See
+//! 99.9th percentile of how late this process's own timed wake-ups have been, plus a margin. See
 //! `docs/pipeline.md`.
 
 use std::str::FromStr;
@@ -72,7 +72,7 @@ const LEAD_MARGIN_NS: u64 = 10_000;
 
 impl Waiter {
     /// `max_lead_ns` and `window_ns` shape the predictive spin: from at most `max_lead_ns`
-    /// before the expected arrival (the 99th percentile of this process's wake-up lateness
+    /// before the expected arrival (the 99.9th percentile of this process's wake-up lateness
     /// plus a margin, learnt as it runs) to `window_ns` after it.
     pub fn new(strategy: WaitStrategy, max_lead_ns: u64, window_ns: u64) -> Waiter {
         Waiter {

@@ -201,7 +201,16 @@ mod tests {
     #[test]
     fn every_value_keeps_three_significant_digits_down_to_nanoseconds() {
         for ns in [
-            1, 7, 999, 1_000, 1_001, 2_345, 20_047, 437_123, 1_234_567, 9_876_543_210,
+            1,
+            7,
+            999,
+            1_000,
+            1_001,
+            2_345,
+            20_047,
+            437_123,
+            1_234_567,
+            9_876_543_210,
         ] {
             let mut h = LatencyHistogram::default();
             h.record(ns);

@@ -126,7 +126,7 @@ impl LatenessQuantile {
     }
 }
 
-/// Sleeps to absolute deadlines precisely: it wakes early by a high quantile of how late its
+/// Sleeps to absolute deadlines precisely: it wakes early by the 99.9th percentile of how late its
 /// own timed wake-ups have been (plus a margin) and spins out the rest, so that it is on time
 /// unless a wake-up is later than nearly all before it. The lead is capped, so that the spin
 /// costs at most `max_lead_ns` per deadline; a lead of 0 is a plain absolute sleep.
@@ -139,7 +139,7 @@ pub struct PreciseSleeper {
 
 impl PreciseSleeper {
     /// The quantile of its wake-up lateness the lead covers.
-    pub const QUANTILE: f64 = 0.99;
+    pub const QUANTILE: f64 = 0.999;
 
     pub fn new(margin_ns: u64, max_lead_ns: u64) -> PreciseSleeper {
         PreciseSleeper {

@@ -34,7 +34,7 @@ pub struct PlantConfig {
     pub lockstep_timeout_ns: u64,
     pub waiter: Waiter,
     /// Real time: the plant wakes up to this long before each deadline and spins to it (the
-    /// lead is the 99th percentile of its own wake-up lateness plus a margin, up to this); 0
+    /// lead is the 99.9th percentile of its own wake-up lateness plus a margin, up to this); 0
     /// sleeps to the deadline itself. See `fly`.
     pub wake_lead_ns: u64,
     /// Wait for the monitor (subscribed to both topics) as well as the controller before flying.
