@@ -50,7 +50,8 @@ enum Cmd {
     /// time of each side, ratios against iceoryx2.
     Transport(TransportCmd),
     /// The real 2 ms pipeline (plant, controller, monitor) under a matrix of wait strategy,
-    /// pinning, timer slack, SCHED_FIFO and machine load, beside cyclictest idle and loaded.
+    /// pinning, timer slack, scheduling policy and machine load, beside cyclictest idle and
+    /// loaded under each policy, the iceoryx2 round trip, and the lockstep episode.
     /// Needs the release binaries of plant, controller and monitor next to this one, and
     /// cyclictest and stress-ng (scripts/setup.sh --bench).
     Pipeline(PipelineCmd),
@@ -79,8 +80,8 @@ struct PipelineArgs {
     /// Length of each flight and of each cyclictest run, s.
     #[arg(long, default_value_t = 20, value_parser = value_parser!(u64).range(1..=3600))]
     duration: u64,
-    /// Fly 6 cases (the default settings idle and loaded, with idle states allowed, with
-    /// SCHED_FIFO under load, and the event and spin waits) instead of the full matrix of 49.
+    /// Fly 7 cases (the default settings idle and loaded, each beside SCHED_OTHER, with idle
+    /// states allowed, and the event and spin waits) instead of the full matrix of 49.
     #[arg(long)]
     quick: bool,
 }
