@@ -58,7 +58,8 @@ struct LaunchArgs {
     /// Do not pin the plant to CPU 0 and the controller to CPU 1.
     #[arg(long)]
     no_pin: bool,
-    /// Run plant and controller under SCHED_FIFO at this priority (0: SCHED_OTHER).
+    /// Scheduling of plant and controller: auto (SCHED_FIFO where permitted, the processes'
+    /// default), 0 (SCHED_OTHER) or a SCHED_FIFO priority 1..99.
     #[arg(long)]
     rt_priority: Option<String>,
     /// Do not hold /dev/cpu_dma_latency at 0 during the flight.
