@@ -713,6 +713,21 @@ pub fn peak_rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// What a loop process does before its loop, once its arguments are checked: take the stop
+/// flag of SIGINT and SIGTERM, apply `options` and say on stderr (`name: warning: ...`) what
+/// could not be applied. Keep the guard for as long as the loop runs.
+pub fn enter_loop(
+    name: &str,
+    options: &RtOptions,
+) -> (RtGuard, std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    let stop = stop_on_signals();
+    let (guard, warnings) = options.apply();
+    for warning in warnings {
+        eprintln!("{name}: warning: {warning}");
+    }
+    (guard, stop)
+}
+
 /// A flag set by SIGINT or SIGTERM: a process's loops poll it and end through their own
 /// teardown (leaving the bus, writing their files) instead of dying mid-period.
 pub fn stop_on_signals() -> std::sync::Arc<std::sync::atomic::AtomicBool> {

@@ -190,6 +190,32 @@ fn fly(
     // dead at once, long before the timeout.
     let watcher =
         (!config.lockstep).then(|| Watcher::start(&config.domain, &["controller"], WATCH_EVERY));
+    // A state sample of this run: period `tick`, due at `deadline_ns` (0 in lockstep).
+    let sample = move |seq: u64,
+                       tick: u64,
+                       deadline_ns: u64,
+                       publish_stamp_ns: u64,
+                       flags: u32,
+                       loop_figures: LoopFigures,
+                       watchdog: &Watchdog,
+                       plant: &Plant| StateSample {
+        header: StateHeader {
+            seq,
+            run_id,
+            tick,
+            sim_time_s: tick as f64 * dt,
+            dt_s: dt,
+            deadline_ns,
+            publish_stamp_ns,
+            mode: bus::mode_to_wire(watchdog.mode()),
+            flags,
+            mode_since_tick: watchdog.mode_since_tick(),
+            episode_id: episode.id,
+            gains_id: episode.gains_id,
+            loop_figures,
+        },
+        body: plant.state().into(),
+    };
     let allocations_before = rt::allocations();
 
     while tick < steps {
@@ -229,24 +255,9 @@ fn fly(
         // The run is at most a day: the count fits its 32 bits.
         figures.published = report.published as u32;
         let stamp = rt::now_ns();
-        let state = StateSample {
-            header: StateHeader {
-                seq,
-                run_id,
-                tick,
-                sim_time_s: tick as f64 * dt,
-                dt_s: dt,
-                deadline_ns: deadline,
-                publish_stamp_ns: stamp,
-                mode: bus::mode_to_wire(watchdog.mode()),
-                flags,
-                mode_since_tick: watchdog.mode_since_tick(),
-                episode_id: episode.id,
-                gains_id: episode.gains_id,
-                loop_figures: figures,
-            },
-            body: plant.state().into(),
-        };
+        let state = sample(
+            seq, tick, deadline, stamp, flags, figures, &watchdog, &plant,
+        );
         states.send(&state)?;
         report.published += 1;
 
@@ -298,30 +309,23 @@ fn fly(
     report.loop_allocations = rt::allocations() - allocations_before;
     figures.heap_allocations = report.loop_allocations;
     figures.published = report.published as u32;
-    let end = StateSample {
-        header: StateHeader {
-            seq,
-            run_id,
-            tick,
-            sim_time_s: tick as f64 * dt,
-            dt_s: dt,
-            deadline_ns: 0,
-            publish_stamp_ns: rt::now_ns(),
-            mode: bus::mode_to_wire(watchdog.mode()),
-            flags: flags
-                | state_flags::END_OF_RUN
-                | if report.stopped_early {
-                    state_flags::STOPPED
-                } else {
-                    0
-                },
-            mode_since_tick: watchdog.mode_since_tick(),
-            episode_id: episode.id,
-            gains_id: episode.gains_id,
-            loop_figures: figures,
-        },
-        body: plant.state().into(),
-    };
+    let end_flags = flags
+        | state_flags::END_OF_RUN
+        | if report.stopped_early {
+            state_flags::STOPPED
+        } else {
+            0
+        };
+    let end = sample(
+        seq,
+        tick,
+        0,
+        rt::now_ns(),
+        end_flags,
+        figures,
+        &watchdog,
+        &plant,
+    );
     states.send(&end)?;
     report.published += 1;
     report.ticks = tick;

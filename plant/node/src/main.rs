@@ -75,11 +75,7 @@ fn main() -> ExitCode {
     if cli.check {
         return ExitCode::SUCCESS;
     }
-    let stop = rt::stop_on_signals();
-    let (_rt, warnings) = cli.rt.options().apply();
-    for warning in warnings {
-        eprintln!("plant: warning: {warning}");
-    }
+    let (_rt, stop) = rt::enter_loop("plant", &cli.rt.options());
     match node::run(&config, &stop) {
         Ok(r) => {
             eprintln!(
