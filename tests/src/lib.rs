@@ -179,6 +179,23 @@ pub fn launch(args: &[&str]) -> Command {
     c
 }
 
+/// How long a test's flight may take, build of nothing included.
+pub const LAUNCH_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Flies `scripts/launch.sh` on `domain` with `args` into `out`, through `p`; its output once it
+/// ended.
+pub fn launch_flight(p: &mut Processes, domain: &str, out: &Path, args: &[&str]) -> Output {
+    let mut all = vec![
+        "--domain",
+        domain,
+        "--out",
+        out.to_str().expect("a UTF-8 path"),
+    ];
+    all.extend_from_slice(args);
+    p.spawn("launch", &mut launch(&all));
+    p.output("launch", LAUNCH_TIMEOUT)
+}
+
 /// Files iceoryx2 left for `domain` in `/dev/shm` and `/tmp/iceoryx2`.
 pub fn leftovers(domain: &str) -> Vec<PathBuf> {
     bus::cleanup::domain_files(&bus::Domain::new(domain).expect("valid domain"))

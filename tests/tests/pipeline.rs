@@ -2,14 +2,14 @@
 //! processes on their own iceoryx2 domain, as a user runs it.
 
 use std::path::Path;
-use std::time::Duration;
 
 use controller::{ControllerKind, Gains};
-use quadloop_tests::{Processes, launch, leftovers, processes_on, stderr, summary, unique_domain};
+use quadloop_tests::{
+    LAUNCH_TIMEOUT, Processes, launch, launch_flight, leftovers, processes_on, stderr, summary,
+    unique_domain,
+};
 use runner::trace::Trace;
 use scenario::Scenario;
-
-const LAUNCH_TIMEOUT: Duration = Duration::from_secs(120);
 
 fn assert_nothing_left(domain: &str) {
     assert_eq!(
@@ -30,18 +30,7 @@ fn realtime_flight_of_two_seconds() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let mut p = Processes::default();
-    p.spawn(
-        "launch",
-        &mut launch(&[
-            "--domain",
-            &domain,
-            "--duration",
-            "2",
-            "--out",
-            out.to_str().unwrap(),
-        ]),
-    );
-    let o = p.output("launch", LAUNCH_TIMEOUT);
+    let o = launch_flight(&mut p, &domain, &out, &["--duration", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -181,19 +170,12 @@ fn lockstep_flight_is_bitwise_the_offline_run() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let mut p = Processes::default();
-    p.spawn(
-        "launch",
-        &mut launch(&[
-            "--domain",
-            &domain,
-            "--lockstep",
-            "--scenario",
-            "disturbance",
-            "--out",
-            out.to_str().unwrap(),
-        ]),
+    let o = launch_flight(
+        &mut p,
+        &domain,
+        &out,
+        &["--lockstep", "--scenario", "disturbance"],
     );
-    let o = p.output("launch", LAUNCH_TIMEOUT);
     assert!(o.status.success(), "{}", stderr(&o));
     let (trace, result) = offline(ControllerKind::Astsmc, "disturbance");
     assert_bitwise_equal(&out, &trace, &result);

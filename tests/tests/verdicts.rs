@@ -7,10 +7,11 @@ use std::path::Path;
 use std::time::Duration;
 
 use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample};
-use quadloop_tests::{Processes, binary, launch, pids_with, stderr, summary, unique_domain};
+use quadloop_tests::{
+    LAUNCH_TIMEOUT, Processes, binary, launch, launch_flight, pids_with, stderr, summary,
+    unique_domain,
+};
 use supervisor::Signal;
-
-const LAUNCH_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// Starts `launch` with `args` on `domain` into `out`, and returns once the plant's states reach
 /// `sim_time_s` (read off the bus by an observer of our own).
@@ -219,21 +220,18 @@ fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
     std::fs::write(&gale, text).unwrap();
     let out = dir.path().join("run");
     let mut p = Processes::default();
-    p.spawn(
-        "launch",
-        &mut launch(&[
-            "--domain",
-            &domain,
+    let o = launch_flight(
+        &mut p,
+        &domain,
+        &out,
+        &[
             "--scenario",
             gale.to_str().unwrap(),
             "--duration",
             "5",
             "--lockstep",
-            "--out",
-            out.to_str().unwrap(),
-        ]),
+        ],
     );
-    let o = p.output("launch", LAUNCH_TIMEOUT);
     let s = summary(&out);
     assert_eq!(s["reasons"][0]["kind"], "left_envelope", "{}", s["reasons"]);
     assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
