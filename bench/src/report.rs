@@ -117,11 +117,7 @@ pub fn transport(
         machine.summary(),
         config.samples,
         config.warmup,
-        if config.period_ns == 0 {
-            "back to back".to_string()
-        } else {
-            format!("one every {} µs", config.period_ns / 1000)
-        },
+        crate::transport::pacing(config.period_ns),
         size_of::<bus::StateSample>(),
         size_of::<bus::CommandSample>(),
     );

@@ -61,11 +61,7 @@ pub fn run(config: &TransportConfig, stop: &Stop) -> Result<Vec<TransportResult>
             t.name(),
             config.samples,
             config.warmup,
-            if config.period_ns == 0 {
-                "back to back".to_string()
-            } else {
-                format!("one every {} µs", config.period_ns / 1000)
-            }
+            pacing(config.period_ns)
         );
         // A thread of its own, so that pinning it and lowering its timer slack leave the rest
         // of the bench (and what it starts later) alone.
@@ -254,4 +250,13 @@ fn exchange(
         cpu_per_round_trip_ns: (cpu_ns + echo_side.cpu_ns) as f64 / round_trips as f64,
         histogram,
     })
+}
+
+/// How round trips are paced, in words: "back to back" or "one every N µs".
+pub fn pacing(period_ns: u64) -> String {
+    if period_ns == 0 {
+        "back to back".to_string()
+    } else {
+        format!("one every {} µs", period_ns / 1000)
+    }
 }
