@@ -1,0 +1,207 @@
+//! The Python package flies: its controller example (`python/examples/controller.py`, on
+//! iceoryx2's Python bindings from PyPI) answers a real-time plant on the helix, watched by the
+//! monitor, without a failsafe and within a tracking bound measured from its runs.
+//!
+//! Needs `python3` with the venv module (Debian: python3-venv) and the Python registry, or a
+//! wheel of `iceoryx2` 0.10 in pip's find-links. The venv is made once under the target
+//! directory (`pyvenv-test`) and reused. When pip cannot reach the registry the test says so and
+//! passes without flying; every other failure fails it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+use quadloop_tests::{Processes, binary, summary, unique_domain, workspace};
+
+/// What pip prints when it cannot reach the registry (as opposed to a broken package).
+const OFFLINE_SIGNS: [&str; 7] = [
+    "Failed to establish a new connection",
+    "Temporary failure in name resolution",
+    "Network is unreachable",
+    "No matching distribution found",
+    "Could not find a version that satisfies",
+    "ConnectTimeoutError",
+    "ReadTimeoutError",
+];
+
+/// Runs `command` to completion within `timeout`, output captured.
+fn run(p: &mut Processes, name: &str, command: &mut Command, timeout: Duration) -> Output {
+    p.spawn(
+        name,
+        command
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    );
+    p.output(name, timeout)
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// `<target>/pyvenv-test` with iceoryx2 0.10 installed: its python, or `None` when pip cannot
+/// reach the registry.
+fn venv_python(p: &mut Processes) -> Option<PathBuf> {
+    let target = binary("plant")
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/plant")
+        .to_path_buf();
+    let venv = target.join("pyvenv-test");
+    let python = venv.join("bin/python");
+    let has_iceoryx2 = |p: &mut Processes| {
+        python.exists()
+            && run(
+                p,
+                "import",
+                Command::new(&python).args(["-c", "import iceoryx2"]),
+                Duration::from_secs(60),
+            )
+            .status
+            .success()
+    };
+    if has_iceoryx2(p) {
+        return Some(python);
+    }
+    // --clear: a venv left half-made by an interrupted run is made again.
+    let made = run(
+        p,
+        "venv",
+        Command::new("python3").args(["-m", "venv", "--clear"]).arg(&venv),
+        Duration::from_secs(120),
+    );
+    assert!(
+        made.status.success(),
+        "python3 -m venv failed (Debian needs python3-venv):\n{}",
+        text(&made)
+    );
+    let pip = run(
+        p,
+        "pip",
+        Command::new(venv.join("bin/pip")).args([
+            "install",
+            "--disable-pip-version-check",
+            "--timeout",
+            "30",
+            "--retries",
+            "2",
+            "iceoryx2==0.10.*",
+        ]),
+        Duration::from_secs(600),
+    );
+    if !pip.status.success() {
+        let said = text(&pip);
+        if OFFLINE_SIGNS.iter().any(|s| said.contains(s)) {
+            eprintln!(
+                "SKIPPED the Python controller's flight: pip cannot reach the Python registry \
+                 to install iceoryx2==0.10.*:\n{said}"
+            );
+            return None;
+        }
+        panic!("pip install iceoryx2==0.10.* failed:\n{said}");
+    }
+    assert!(has_iceoryx2(p), "iceoryx2 installed but not importable");
+    Some(python)
+}
+
+#[test]
+fn the_python_controller_flies_the_helix_without_a_failsafe() {
+    let domain = unique_domain("pycontrol");
+    let mut p = Processes::default();
+    let Some(python) = venv_python(&mut p) else {
+        return;
+    };
+    let out = tempfile::tempdir().unwrap();
+    let python_dir = workspace().join("python");
+    p.spawn(
+        "monitor",
+        Command::new(binary("monitor"))
+            .args(["--domain", &domain, "--status-every", "0", "--out"])
+            .arg(out.path())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    );
+    p.spawn(
+        "controller",
+        Command::new(&python)
+            .arg(python_dir.join("examples/controller.py"))
+            .args(["--domain", &domain, "--ready-timeout", "60"])
+            .env("PYTHONPATH", &python_dir)
+            .env("PYTHONDONTWRITEBYTECODE", "1")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    );
+    // The plant flies once the controller publishes commands and both it and the monitor
+    // subscribe: readiness from iceoryx2's counts, no start-up guess.
+    let plant = run(
+        &mut p,
+        "plant",
+        Command::new(binary("plant")).args([
+            "--domain",
+            &domain,
+            "--await-monitor",
+            "--ready-timeout",
+            "60",
+        ]),
+        Duration::from_secs(120),
+    );
+    let controller = p.output("controller", Duration::from_secs(30));
+    let monitor = p.output("monitor", Duration::from_secs(60));
+    assert!(plant.status.success(), "plant: {}", text(&plant));
+    assert!(
+        controller.status.success(),
+        "controller.py: {}",
+        text(&controller)
+    );
+    assert!(monitor.status.success(), "monitor: {}", text(&monitor));
+
+    let s = summary(out.path());
+    eprintln!(
+        "python controller: round trip p50 {} µs p99 {} µs, {} deadline misses, ITAE position \
+         {:.3} m s², final error {:.4} m; {}",
+        s["latency_ns"]["p50"].as_u64().unwrap() / 1000,
+        s["latency_ns"]["p99"].as_u64().unwrap() / 1000,
+        s["deadline_misses"],
+        s["itae"]["position_total"].as_f64().unwrap(),
+        s["final_position_error_m"].as_f64().unwrap(),
+        String::from_utf8_lossy(&controller.stderr).trim(),
+    );
+    assert_eq!(s["verdict"], "clean", "{}", s["reasons"]);
+    assert_eq!(s["ended_by"], "end_of_run");
+    let kinds: Vec<&str> = s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
+    assert!(
+        !kinds.contains(&"mode_change") && !kinds.contains(&"process_died"),
+        "{kinds:?}"
+    );
+    assert_eq!(
+        kinds.iter().filter(|k| **k == "controller_run").count(),
+        1,
+        "{kinds:?}"
+    );
+    // Every state the plant published was answered by the Python controller but a few that
+    // came while it was descheduled (a latest-value reader skips to the newest).
+    let states = s["state"]["published"].as_u64().unwrap();
+    let commands = s["command"]["published"].as_u64().unwrap();
+    assert!(states > 4000, "{states} states");
+    assert!(commands * 100 >= states * 98, "{commands} commands for {states} states");
+    assert_eq!(s["command"]["lost"], 0);
+    // The PID port tracks as the Rust PID does: ITAE 1.58-1.66 m s² and a final error of
+    // 0.012-0.022 m over the runs measured (docs/bus.md); missed periods in which the plant
+    // held the last command move it little.
+    let itae = s["itae"]["position_total"].as_f64().unwrap();
+    assert!(itae < 2.0, "ITAE position {itae}");
+    let final_error = s["final_position_error_m"].as_f64().unwrap();
+    assert!(final_error < 0.05, "final position error {final_error} m");
+}
