@@ -197,11 +197,11 @@ fn the_python_controller_flies_the_helix_without_a_failsafe() {
     assert!(states > 4000, "{states} states");
     assert!(commands * 100 >= states * 98, "{commands} commands for {states} states");
     assert_eq!(s["command"]["lost"], 0);
-    // The PID port tracks as the Rust PID does: ITAE 1.58-1.66 m s² and a final error of
-    // 0.012-0.022 m over the runs measured (docs/bus.md); missed periods in which the plant
-    // held the last command move it little.
+    // The PID port tracks as the Rust PID does: ITAE 1.622-1.645 m s² and a final error of
+    // 0.0192 m over five runs (the Rust PID: 1.628-1.653, 0.0192; docs/bus.md), whatever the
+    // misses (7 to 102), in which the plant held the last command.
     let itae = s["itae"]["position_total"].as_f64().unwrap();
     assert!(itae < 2.0, "ITAE position {itae}");
     let final_error = s["final_position_error_m"].as_f64().unwrap();
-    assert!(final_error < 0.05, "final position error {final_error} m");
+    assert!(final_error < 0.03, "final position error {final_error} m");
 }
