@@ -72,7 +72,9 @@ fn venv_python(p: &mut Processes) -> Option<PathBuf> {
     let made = run(
         p,
         "venv",
-        Command::new("python3").args(["-m", "venv", "--clear"]).arg(&venv),
+        Command::new("python3")
+            .args(["-m", "venv", "--clear"])
+            .arg(&venv),
         Duration::from_secs(120),
     );
     assert!(
@@ -195,7 +197,10 @@ fn the_python_controller_flies_the_helix_without_a_failsafe() {
     let states = s["state"]["published"].as_u64().unwrap();
     let commands = s["command"]["published"].as_u64().unwrap();
     assert!(states > 4000, "{states} states");
-    assert!(commands * 100 >= states * 98, "{commands} commands for {states} states");
+    assert!(
+        commands * 100 >= states * 98,
+        "{commands} commands for {states} states"
+    );
     assert_eq!(s["command"]["lost"], 0);
     // The PID port tracks as the Rust PID does: ITAE 1.622-1.645 m s² and a final error of
     // 0.0192 m over five runs (the Rust PID: 1.628-1.653, 0.0192; docs/bus.md), whatever the

@@ -81,7 +81,11 @@ fn rust_layouts() -> Value {
     for (name, s) in &structures {
         let mut end = 0;
         for f in s["fields"].as_array().unwrap() {
-            assert_eq!(f["offset"], end, "{name}.{}: a gap or a missing field", f["name"]);
+            assert_eq!(
+                f["offset"], end,
+                "{name}.{}: a gap or a missing field",
+                f["name"]
+            );
             end = f["offset"].as_u64().unwrap() + f["size"].as_u64().unwrap();
         }
         assert_eq!(s["size"], end, "{name}: fields missing at the end");
