@@ -13,15 +13,16 @@ use std::time::Duration;
 
 use quadloop_tests::{Processes, binary, summary, unique_domain, workspace};
 
-/// What pip prints when it cannot reach the registry (as opposed to a broken package).
-const OFFLINE_SIGNS: [&str; 7] = [
+/// What pip prints when it cannot connect to the registry. "No matching distribution" alone is
+/// not one of them: it is also what a reachable registry without a wheel for this Python says,
+/// which must fail the test.
+const OFFLINE_SIGNS: [&str; 6] = [
     "Failed to establish a new connection",
     "Temporary failure in name resolution",
     "Network is unreachable",
-    "No matching distribution found",
-    "Could not find a version that satisfies",
     "ConnectTimeoutError",
     "ReadTimeoutError",
+    "ProxyError",
 ];
 
 /// Runs `command` to completion within `timeout`, output captured.
