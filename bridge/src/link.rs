@@ -120,6 +120,10 @@ impl LinkConfig {
             ),
             ("transport/link/tx/lease", self.lease_ms.to_string()),
             ("transport/link/tx/keep_alive", keep_alive.to_string()),
+            // Each express sample takes a batch of its own in the queue, and Zenoh's default
+            // holds 2 per priority: a tx thread starved for two periods would drop samples.
+            ("transport/link/tx/queue/size/real_time", "16".into()),
+            ("transport/link/tx/queue/size/data", "16".into()),
             // Nothing of ours is big enough for Zenoh's shared memory, and it stays local.
             ("transport/shared_memory/enabled", "false".into()),
         ] {

@@ -1,0 +1,1018 @@
+//! Two hosts on one machine: two network namespaces joined by a veth pair that each test makes
+//! and removes, the plant's (or the tuner's) processes in one, the controller's (or the workers')
+//! in the other, a `quadloop-bridge` on each side, Zenoh on TCP over that veth pair only
+//! (scouting off, explicit endpoints). The two sides use two iceoryx2 domains, so their shared
+//! memory cannot meet: only the link joins them. Where namespaces cannot be made (not root), the
+//! same flights run on two domains over loopback TCP, and the fault tests say they are skipped.
+//!
+//! Faults: the link cut (`ip link set down`) and restored, delay and loss (`tc netem`), a bridge
+//! killed and restarted, a remote worker killed. Every wait is bounded; processes, namespaces
+//! and shared-memory files are removed by guards even when an assertion fails.
+//!
+//! The long runs (`--ignored`) produce the figures of `docs/distributed.md`: a 60 s flight beside
+//! a shared-memory loop, 20 link cuts, PSO 15 x 100 on remote workers.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use bus::payload::{mode, state_flags};
+use bus::{Bus, Depth, Domain, Inbox, StateSample};
+use quadloop_tests::{Processes, TestDomain, binary, leftovers, stderr, unique_domain};
+
+const PERIOD_NS: u64 = 2_000_000;
+/// The plant's default `--command-timeout-ms`.
+const COMMAND_TIMEOUT_NS: u64 = 250_000_000;
+const PORT: u16 = 7447;
+/// How long anything may take to come up or wind down.
+const BOUND: Duration = Duration::from_secs(30);
+
+fn ip(args: &[&str]) -> bool {
+    Command::new("ip")
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Two network namespaces and the veth pair between them (10.77.0.1/30 and 10.77.0.2/30, on
+/// that pair only), deleted on drop. Names are unique per test process and test.
+struct Namespaces {
+    a: String,
+    b: String,
+    veth_a: String,
+    veth_b: String,
+}
+
+const ADDR_A: &str = "10.77.0.1";
+const ADDR_B: &str = "10.77.0.2";
+
+impl Namespaces {
+    /// `None` where namespaces cannot be made (not root, no `ip`).
+    fn create() -> Option<Namespaces> {
+        static N: AtomicU32 = AtomicU32::new(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let tag = format!("{}{n}", std::process::id());
+        let ns = Namespaces {
+            a: format!("ql{tag}a"),
+            b: format!("ql{tag}b"),
+            veth_a: format!("qv{tag}a"),
+            veth_b: format!("qv{tag}b"),
+        };
+        if !ip(&["netns", "add", &ns.a]) {
+            return None;
+        }
+        // From here the guard exists: a failed step panics and the drop removes what was made.
+        let veth_b = ns.veth_b.clone();
+        let (addr_a, addr_b) = (format!("{ADDR_A}/30"), format!("{ADDR_B}/30"));
+        for step in [
+            vec!["netns", "add", &ns.b],
+            vec![
+                "link", "add", &ns.veth_a, "netns", &ns.a, "type", "veth", "peer", "name", &veth_b,
+                "netns", &ns.b,
+            ],
+            vec!["-n", &ns.a, "addr", "add", &addr_a, "dev", &ns.veth_a],
+            vec!["-n", &ns.b, "addr", "add", &addr_b, "dev", &veth_b],
+            vec!["-n", &ns.a, "link", "set", "lo", "up"],
+            vec!["-n", &ns.b, "link", "set", "lo", "up"],
+            vec!["-n", &ns.a, "link", "set", &ns.veth_a, "up"],
+            vec!["-n", &ns.b, "link", "set", &veth_b, "up"],
+        ] {
+            assert!(ip(&step), "ip {}", step.join(" "));
+        }
+        Some(ns)
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        // Deleting a namespace deletes the veth end inside it, and so the pair.
+        ip(&["netns", "del", &self.a]);
+        ip(&["netns", "del", &self.b]);
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Host {
+    /// The plant's or the tuner's host: its bridge connects.
+    A,
+    /// The controller's or the workers' host: its bridge listens.
+    B,
+}
+
+/// Two hosts: namespaces where they can be made, else loopback; one domain each, one link name.
+struct TwoHosts {
+    // Declared first, dropped last: after the processes and the domains' files.
+    net: Option<Namespaces>,
+    port: u16,
+    a: TestDomain,
+    b: TestDomain,
+    link: String,
+}
+
+impl TwoHosts {
+    fn new(test: &str) -> TwoHosts {
+        let net = Namespaces::create();
+        let port = if net.is_some() {
+            PORT
+        } else {
+            eprintln!("{test}: no network namespaces here; two domains over loopback TCP");
+            // A free port now; nothing else of this test binds it meanwhile.
+            let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+            l.local_addr().unwrap().port()
+        };
+        let a = unique_domain(&format!("{test}a"));
+        let b = unique_domain(&format!("{test}b"));
+        let link = format!("l{}", &a.as_str()[1..a.len().min(30)]);
+        TwoHosts {
+            net,
+            port,
+            a,
+            b,
+            link,
+        }
+    }
+
+    fn domain(&self, host: Host) -> &str {
+        match host {
+            Host::A => &self.a,
+            Host::B => &self.b,
+        }
+    }
+
+    /// `program` run on `host`, stdin closed, stderr piped.
+    fn on(&self, host: Host, program: &Path) -> Command {
+        let mut c = match &self.net {
+            Some(ns) => {
+                let mut c = Command::new("ip");
+                let name = if host == Host::A { &ns.a } else { &ns.b };
+                c.args(["netns", "exec", name]).arg(program);
+                c
+            }
+            None => Command::new(program),
+        };
+        c.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    }
+
+    /// Where B's bridge listens, and A's connects.
+    fn endpoint(&self) -> String {
+        let addr = if self.net.is_some() {
+            ADDR_B
+        } else {
+            "127.0.0.1"
+        };
+        format!("tcp/{addr}:{}", self.port)
+    }
+
+    /// A bridge for `side` on `host`.
+    fn bridge(&self, host: Host, side: &str) -> Command {
+        let mut c = self.on(host, &binary("quadloop-bridge"));
+        c.args([
+            "--side",
+            side,
+            "--domain",
+            self.domain(host),
+            "--link",
+            &self.link,
+        ]);
+        let endpoint = self.endpoint();
+        match host {
+            Host::A => c.args(["--connect", &endpoint]),
+            Host::B => c.args(["--listen", &endpoint]),
+        };
+        c
+    }
+
+    /// `ip` commands inside A's namespace, taken from a pipe so each runs within microseconds
+    /// of being asked (no process start in the measured interval).
+    fn cutter(&self) -> Option<Cutter> {
+        let ns = self.net.as_ref()?;
+        let mut child = Command::new("ip")
+            .args(["-n", &ns.a, "-batch", "-"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("ip -batch starts");
+        let stdin = child.stdin.take().expect("piped");
+        Some(Cutter {
+            child,
+            stdin: Some(stdin),
+            veth: ns.veth_a.clone(),
+        })
+    }
+
+    /// `tc qdisc add dev <veth> root netem <params>` on both ends of the link (both
+    /// directions), or with `None` the qdisc deleted again.
+    fn netem(&self, params: Option<&[&str]>) {
+        let ns = self.net.as_ref().expect("namespaces");
+        for (name, dev) in [(&ns.a, &ns.veth_a), (&ns.b, &ns.veth_b)] {
+            let mut c = Command::new("ip");
+            c.args(["netns", "exec", name, "tc", "qdisc"]);
+            match params {
+                Some(p) => c.args(["add", "dev", dev, "root", "netem"]).args(p),
+                None => c.args(["del", "dev", dev, "root"]),
+            };
+            assert!(c.status().is_ok_and(|s| s.success()), "{c:?}");
+        }
+    }
+}
+
+/// The link's switch (A's end of the veth pair).
+struct Cutter {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    veth: String,
+}
+
+impl Cutter {
+    /// Brings the link down (`up == false`) or up; returns the time just before asking.
+    fn set(&mut self, up: bool) -> u64 {
+        let t = rt::now_ns();
+        let state = if up { "up" } else { "down" };
+        let stdin = self.stdin.as_mut().expect("open");
+        writeln!(stdin, "link set dev {} {state}", self.veth).unwrap();
+        stdin.flush().unwrap();
+        t
+    }
+}
+
+impl Drop for Cutter {
+    fn drop(&mut self) {
+        drop(self.stdin.take());
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: signalling a process this test started.
+    unsafe { libc::kill(pid as i32, sig) };
+}
+
+/// Stops `name` (SIGTERM) and returns its output.
+fn stop(p: &mut Processes, pid: u32, name: &str) -> Output {
+    signal(pid, libc::SIGTERM);
+    p.output(name, BOUND)
+}
+
+/// Polls iceoryx2's node list (a state without an event) until `ready` holds.
+fn await_nodes(domain: &str, what: &str, ready: impl Fn(&[String]) -> bool) {
+    let d = Domain::new(domain).unwrap();
+    let deadline = Instant::now() + BOUND;
+    loop {
+        let names = bus::cleanup::alive_node_names(&d).unwrap_or_default();
+        if ready(&names) {
+            return;
+        }
+        assert!(Instant::now() < deadline, "{what} after {BOUND:?}: {names:?}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn count(names: &[String], name: &str) -> usize {
+    names.iter().filter(|n| *n == name).count()
+}
+
+/// "plant: 2500 ticks, 2501 states published, …" → 2501.
+fn plant_published(log: &str) -> u64 {
+    let line = log
+        .lines()
+        .find(|l| l.contains("states published"))
+        .unwrap_or_else(|| panic!("no closing line in the plant's log:\n{log}"));
+    let before = &line[..line.find(" states published").unwrap()];
+    before.rsplit(' ').next().unwrap().parse().unwrap()
+}
+
+/// "controller: 1876 commands over 1 run(s)" → 1876.
+fn controller_commands(log: &str) -> u64 {
+    let line = log
+        .lines()
+        .find(|l| l.contains(" commands over "))
+        .unwrap_or_else(|| panic!("no closing line in the controller's log:\n{log}"));
+    let rest = line.trim_start_matches("controller: ");
+    rest.split(' ').next().unwrap().parse().unwrap()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    quadloop_tests::summary(dir)
+}
+
+/// What one flight measured.
+#[derive(Debug)]
+struct FlightFigures {
+    plant_published: u64,
+    controller_commands: u64,
+    state: [u64; 3],
+    command: [u64; 3],
+    rtt_p50_us: f64,
+    rtt_p99_us: f64,
+    rtt_max_us: f64,
+    deadline_misses: u64,
+    miss_rate: f64,
+    missed_ticks: u64,
+}
+
+impl FlightFigures {
+    fn read(monitor_dir: &Path, plant_log: &str, controller_log: &str) -> FlightFigures {
+        let s = summary(monitor_dir);
+        let counts = |t: &str| {
+            [
+                s[t]["published"].as_u64().unwrap(),
+                s[t]["received"].as_u64().unwrap(),
+                s[t]["lost"].as_u64().unwrap(),
+            ]
+        };
+        let us = |k: &str| s["latency_ns"][k].as_f64().unwrap() / 1e3;
+        FlightFigures {
+            plant_published: plant_published(plant_log),
+            controller_commands: controller_commands(controller_log),
+            state: counts("state"),
+            command: counts("command"),
+            rtt_p50_us: us("p50"),
+            rtt_p99_us: us("p99"),
+            rtt_max_us: us("max"),
+            deadline_misses: s["deadline_misses"].as_u64().unwrap(),
+            miss_rate: s["deadline_miss_rate"].as_f64().unwrap(),
+            missed_ticks: s["missed_ticks"].as_u64().unwrap(),
+        }
+    }
+
+    /// Independent counts against the monitor's: the plant's own count of what it published,
+    /// the controller's of what it sent; each received or counted lost by sequence gap.
+    fn assert_accounted(&self, what: &str) {
+        let [sp, sr, sl] = self.state;
+        let [cp, cr, cl] = self.command;
+        assert_eq!(sp, self.plant_published, "{what}: states {self:?}");
+        assert_eq!(sr + sl, sp, "{what}: states {self:?}");
+        assert_eq!(cp, self.controller_commands, "{what}: commands {self:?}");
+        assert_eq!(cr + cl, cp, "{what}: commands {self:?}");
+    }
+
+    fn line(&self, what: &str) -> String {
+        format!(
+            "| {what} | {} | {} / {} / {} | {} / {} / {} | {:.0} | {:.0} | {:.0} | {} ({:.3} %) | {} |",
+            self.plant_published,
+            self.state[0],
+            self.state[1],
+            self.state[2],
+            self.command[0],
+            self.command[1],
+            self.command[2],
+            self.rtt_p50_us,
+            self.rtt_p99_us,
+            self.rtt_max_us,
+            self.deadline_misses,
+            self.miss_rate * 100.0,
+            self.missed_ticks
+        )
+    }
+}
+
+const TABLE_HEAD: &str = "| loop | plant published | states pub / recv / lost | commands pub / recv / lost | rtt p50 µs | rtt p99 µs | rtt max µs | deadline misses | missed ticks |\n|---|---|---|---|---|---|---|---|---|";
+
+/// A real-time flight of `duration_s` across the link, and (if `beside`) the same flight on
+/// one host's shared memory at the same time, for comparison under the same load.
+fn fly_across(test: &str, duration_s: f64, beside: bool) -> (FlightFigures, Option<FlightFigures>) {
+    let hosts = TwoHosts::new(test);
+    let local = beside.then(|| unique_domain(&format!("{test}l")));
+    let dir = tempfile::tempdir().unwrap();
+    let duration = format!("{duration_s}");
+    let mut p = Processes::default();
+    let bridge_b = p.spawn("bridge-b", &mut hosts.bridge(Host::B, "controller"));
+    p.spawn(
+        "controller",
+        hosts
+            .on(Host::B, &binary("controller"))
+            .args(["--domain", hosts.domain(Host::B)]),
+    );
+    let bridge_a = p.spawn("bridge-a", &mut hosts.bridge(Host::A, "plant"));
+    let remote_out = dir.path().join("remote");
+    p.spawn(
+        "monitor",
+        hosts.on(Host::A, &binary("monitor")).args([
+            "--domain",
+            hosts.domain(Host::A),
+            "--out",
+            remote_out.to_str().unwrap(),
+        ]),
+    );
+    let local_out = dir.path().join("local");
+    if let Some(d) = &local {
+        p.spawn(
+            "local-controller",
+            hosts
+                .on(Host::A, &binary("controller"))
+                .args(["--domain", d]),
+        );
+        p.spawn(
+            "local-monitor",
+            hosts.on(Host::A, &binary("monitor")).args([
+                "--domain",
+                d,
+                "--out",
+                local_out.to_str().unwrap(),
+            ]),
+        );
+        p.spawn(
+            "local-plant",
+            hosts.on(Host::A, &binary("plant")).args([
+                "--domain",
+                d,
+                "--duration",
+                &duration,
+                "--await-monitor",
+            ]),
+        );
+    }
+    p.spawn(
+        "plant",
+        hosts.on(Host::A, &binary("plant")).args([
+            "--domain",
+            hosts.domain(Host::A),
+            "--duration",
+            &duration,
+            "--await-monitor",
+        ]),
+    );
+    let run_bound = BOUND + Duration::from_secs_f64(duration_s);
+    let plant = p.output("plant", run_bound);
+    assert!(plant.status.success(), "plant: {}", stderr(&plant));
+    let monitor = p.output("monitor", BOUND);
+    assert!(monitor.status.success(), "monitor: {}", stderr(&monitor));
+    let ctl = p.output("controller", BOUND);
+    assert!(ctl.status.success(), "controller: {}", stderr(&ctl));
+    let remote = FlightFigures::read(&remote_out, &stderr(&plant), &stderr(&ctl));
+    let a = stop(&mut p, bridge_a, "bridge-a");
+    let b = stop(&mut p, bridge_b, "bridge-b");
+    assert!(a.status.success(), "bridge-a: {}", stderr(&a));
+    assert!(b.status.success(), "bridge-b: {}", stderr(&b));
+    eprintln!("bridge-a: {}bridge-b: {}", stderr(&a), stderr(&b));
+    let local_figures = local.as_ref().map(|_| {
+        let plant = p.output("local-plant", run_bound);
+        assert!(plant.status.success(), "local plant: {}", stderr(&plant));
+        let m = p.output("local-monitor", BOUND);
+        assert!(m.status.success(), "local monitor: {}", stderr(&m));
+        let c = p.output("local-controller", BOUND);
+        assert!(c.status.success(), "local controller: {}", stderr(&c));
+        FlightFigures::read(&local_out, &stderr(&plant), &stderr(&c))
+    });
+    drop(p);
+    for d in [hosts.domain(Host::A), hosts.domain(Host::B)]
+        .into_iter()
+        .chain(local.as_deref())
+    {
+        assert_eq!(leftovers(d), Vec::<PathBuf>::new(), "{d}");
+    }
+    (remote, local_figures)
+}
+
+#[test]
+fn a_flight_across_the_link_accounts_for_every_sample() {
+    let (remote, _) = fly_across("flight", 8.0, false);
+    eprintln!("{TABLE_HEAD}\n{}", remote.line("across the link"));
+    remote.assert_accounted("across the link");
+    // TCP under Zenoh loses nothing on a healthy link.
+    assert_eq!(remote.state[2] + remote.command[2], 0, "{remote:?}");
+    // The loop flew: commands came back in time for nearly every period.
+    assert!(remote.miss_rate < 0.05, "{remote:?}");
+}
+
+/// The figures of docs/distributed.md: 60 s across the veth link beside the shared-memory loop.
+#[test]
+#[ignore = "60 s real-time flight for the measured figures (docs/distributed.md)"]
+fn sixty_seconds_across_the_link_beside_shared_memory() {
+    let (remote, local) = fly_across("sixty", 60.0, true);
+    let local = local.unwrap();
+    eprintln!(
+        "{TABLE_HEAD}\n{}\n{}",
+        remote.line("across the link (veth, Zenoh TCP)"),
+        local.line("shared memory (same run)")
+    );
+    remote.assert_accounted("across the link");
+    local.assert_accounted("shared memory");
+    assert_eq!(remote.state[2] + remote.command[2], 0, "{remote:?}");
+}
+
+/// Reads the plant's states on A's domain (iceoryx2's files are visible from every namespace of
+/// one machine; the processes of the two sides keep to their own domains).
+struct Observer {
+    states: Inbox<StateSample>,
+    last: Option<StateSample>,
+    ended: bool,
+    _bus: Bus,
+}
+
+impl Observer {
+    fn open(domain: &str) -> Observer {
+        let bus = Bus::open(&Domain::new(domain).unwrap(), "observer").unwrap();
+        Observer {
+            states: bus.inbox::<StateSample>(Depth::Every).unwrap(),
+            last: None,
+            ended: false,
+            _bus: bus,
+        }
+    }
+
+    /// Reads states until one published after `since_ns` is in `mode` and has been since
+    /// `held_ns` before it, or `deadline_ns` passes; returns that state's publish stamp.
+    fn until_mode(&mut self, mode: u32, since_ns: u64, held_ns: u64, deadline_ns: u64) -> Option<u64> {
+        let mut entered: Option<u64> = None;
+        loop {
+            while let Some(s) = self.states.take().unwrap() {
+                self.ended |= s.is_end_of_run() && s.header.flags & state_flags::STOPPED == 0;
+                let h = &s.header;
+                self.last = Some(s);
+                if h.publish_stamp_ns <= since_ns || h.mode != mode {
+                    entered = None;
+                    continue;
+                }
+                let at = *entered.get_or_insert(h.publish_stamp_ns);
+                if h.publish_stamp_ns - at >= held_ns {
+                    return Some(at);
+                }
+            }
+            if rt::now_ns() > deadline_ns || self.ended {
+                return None;
+            }
+            self.states.wait_readable(deadline_ns).unwrap();
+        }
+    }
+
+    /// Keeps reading (the queue holds 4 s) until `until_ns`.
+    fn pump(&mut self, until_ns: u64) {
+        while rt::now_ns() < until_ns {
+            self.states.wait_readable(until_ns).unwrap();
+            while let Some(s) = self.states.take().unwrap() {
+                self.ended |= s.is_end_of_run();
+                self.last = Some(s);
+            }
+        }
+    }
+}
+
+/// A flight across the link, its processes and an observer of the plant's states.
+struct LinkedFlight {
+    hosts: TwoHosts,
+    p: Processes,
+    observer: Observer,
+    bridge_a: u32,
+    bridge_b: u32,
+}
+
+impl LinkedFlight {
+    fn start(test: &str, duration_s: f64) -> LinkedFlight {
+        let hosts = TwoHosts::new(test);
+        let mut p = Processes::default();
+        let bridge_b = p.spawn("bridge-b", &mut hosts.bridge(Host::B, "controller"));
+        p.spawn(
+            "controller",
+            hosts
+                .on(Host::B, &binary("controller"))
+                .args(["--domain", hosts.domain(Host::B)])
+                .stderr(Stdio::null()),
+        );
+        let bridge_a = p.spawn("bridge-a", &mut hosts.bridge(Host::A, "plant"));
+        p.spawn(
+            "plant",
+            hosts
+                .on(Host::A, &binary("plant"))
+                .args([
+                    "--domain",
+                    hosts.domain(Host::A),
+                    "--duration",
+                    &format!("{duration_s}"),
+                ])
+                .stderr(Stdio::null()),
+        );
+        // Opened once the proxy controller is up, so that the plant waited for the link's
+        // subscriber and not the observer's.
+        await_nodes(hosts.domain(Host::A), "the controller's proxy", |n| {
+            count(n, "controller") >= 2
+        });
+        let observer = Observer::open(hosts.domain(Host::A));
+        LinkedFlight {
+            hosts,
+            p,
+            observer,
+            bridge_a,
+            bridge_b,
+        }
+    }
+
+    /// Waits for 0.5 s of NORMAL flight.
+    fn settle(&mut self) {
+        let deadline = rt::now_ns() + BOUND.as_nanos() as u64;
+        let at = self.observer.until_mode(mode::NORMAL, 0, 500_000_000, deadline);
+        assert!(at.is_some(), "never NORMAL: {:?}", self.observer.last);
+    }
+
+    /// Restarts a killed bridge.
+    fn restart_bridge(&mut self, host: Host) {
+        let (name, side) = match host {
+            Host::A => ("bridge-a", "plant"),
+            Host::B => ("bridge-b", "controller"),
+        };
+        let status = self.p.wait(name, BOUND);
+        assert!(!status.success(), "{name} was killed");
+        let pid = self.p.spawn(name, &mut self.hosts.bridge(host, side));
+        match host {
+            Host::A => self.bridge_a = pid,
+            Host::B => self.bridge_b = pid,
+        }
+    }
+
+    fn finish(mut self) {
+        let domains = [
+            self.hosts.domain(Host::A).to_string(),
+            self.hosts.domain(Host::B).to_string(),
+        ];
+        drop(self.observer);
+        signal(self.bridge_a, libc::SIGTERM);
+        signal(self.bridge_b, libc::SIGTERM);
+        drop(std::mem::take(&mut self.p));
+        for d in &domains {
+            let d = Domain::new(d).unwrap();
+            bus::cleanup::remove_leftovers(&d).ok();
+        }
+    }
+}
+
+/// One cut: FAILSAFE after the cut, NORMAL after the restore, in ns.
+#[derive(Debug, Clone, Copy)]
+struct Cut {
+    failsafe_after_ns: u64,
+    normal_after_ns: u64,
+}
+
+/// Cuts the link `cuts.len()` times for the given durations during one flight.
+fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
+    let flight_s = 3.0 + cuts_s.iter().map(|c| c + 4.0).sum::<f64>();
+    let mut f = LinkedFlight::start(test, flight_s);
+    let Some(mut cutter) = f.hosts.cutter() else {
+        eprintln!("{test}: skipped, no network namespaces to cut a link between");
+        f.finish();
+        return Vec::new();
+    };
+    f.settle();
+    let mut results = Vec::new();
+    for &cut_s in cuts_s {
+        let down = cutter.set(false);
+        let failsafe = f
+            .observer
+            .until_mode(mode::FAILSAFE, down, 0, down + 5_000_000_000);
+        let failsafe = failsafe.unwrap_or_else(|| {
+            panic!("no FAILSAFE within 5 s of the cut: {:?}", f.observer.last)
+        });
+        f.observer.pump(down + (cut_s * 1e9) as u64);
+        let up = cutter.set(true);
+        let normal = f
+            .observer
+            .until_mode(mode::NORMAL, up, 0, up + 10_000_000_000)
+            .unwrap_or_else(|| panic!("not NORMAL within 10 s of the restore: {:?}", f.observer.last));
+        let cut = Cut {
+            failsafe_after_ns: failsafe - down,
+            normal_after_ns: normal - up,
+        };
+        eprintln!(
+            "{test}: cut {cut_s} s: FAILSAFE after {:.1} ms, NORMAL {:.0} ms after the restore",
+            cut.failsafe_after_ns as f64 / 1e6,
+            cut.normal_after_ns as f64 / 1e6
+        );
+        results.push(cut);
+        f.observer.pump(rt::now_ns() + 1_000_000_000);
+    }
+    drop(cutter);
+    f.finish();
+    results
+}
+
+fn assert_cuts(cuts: &[Cut]) {
+    let bound = COMMAND_TIMEOUT_NS + 2 * PERIOD_NS;
+    for c in cuts {
+        assert!(c.failsafe_after_ns <= bound, "{cuts:?}");
+        assert!(c.normal_after_ns <= 2_000_000_000, "{cuts:?}");
+    }
+}
+
+#[test]
+fn a_cut_link_is_a_lost_controller_and_its_return_recovers() {
+    // Longer than the lease: the session closes, the proxy leaves, Zenoh reconnects.
+    let cuts = cut_link("cut", &[2.0]);
+    assert_cuts(&cuts);
+}
+
+#[test]
+#[ignore = "20 link cuts in one flight, for docs/distributed.md"]
+fn twenty_link_cuts_in_a_row() {
+    // Shorter and longer than the lease (1 s): TCP retransmits, or the session is made again.
+    let cuts_s: Vec<f64> = (0..20).map(|i| [0.5, 2.0, 1.2, 3.0][i % 4]).collect();
+    let cuts = cut_link("cut20", &cuts_s);
+    if cuts.is_empty() {
+        return;
+    }
+    assert_eq!(cuts.len(), 20);
+    let ms = |v: Vec<u64>| -> Vec<f64> { v.into_iter().map(|n| n as f64 / 1e6).collect() };
+    let mut f: Vec<f64> = ms(cuts.iter().map(|c| c.failsafe_after_ns).collect());
+    let mut n: Vec<f64> = ms(cuts.iter().map(|c| c.normal_after_ns).collect());
+    f.sort_by(f64::total_cmp);
+    n.sort_by(f64::total_cmp);
+    eprintln!(
+        "20 cuts: FAILSAFE after median {:.1} max {:.1} ms; NORMAL after the restore median {:.0} max {:.0} ms",
+        f[10], f[19], n[10], n[19]
+    );
+    assert_cuts(&cuts);
+}
+
+#[test]
+fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
+    let mut f = LinkedFlight::start("killbridge", 14.0);
+    f.settle();
+    for host in [Host::A, Host::B] {
+        let pid = if host == Host::A { f.bridge_a } else { f.bridge_b };
+        let killed = rt::now_ns();
+        signal(pid, libc::SIGKILL);
+        // Either way the plant loses its controller: its proxy's nodes die with bridge A, or
+        // the session to bridge B closes and the proxy leaves. No need to wait for the timeout.
+        let failsafe = f
+            .observer
+            .until_mode(mode::FAILSAFE, killed, 0, killed + 5_000_000_000)
+            .unwrap_or_else(|| panic!("{host:?}: no FAILSAFE: {:?}", f.observer.last));
+        assert!(
+            failsafe - killed <= COMMAND_TIMEOUT_NS + 2 * PERIOD_NS,
+            "{host:?}: FAILSAFE {} ms after the kill",
+            (failsafe - killed) / 1_000_000
+        );
+        f.restart_bridge(host);
+        let restarted = rt::now_ns();
+        let normal = f
+            .observer
+            .until_mode(mode::NORMAL, restarted, 0, restarted + 10_000_000_000)
+            .unwrap_or_else(|| panic!("{host:?}: not NORMAL again: {:?}", f.observer.last));
+        eprintln!(
+            "bridge {host:?} killed: FAILSAFE after {:.0} ms; restarted, NORMAL after {:.0} ms",
+            (failsafe - killed) as f64 / 1e6,
+            (normal - restarted) as f64 / 1e6
+        );
+        // A new bridge process: Zenoh session, iceoryx2 nodes and the proxy made again.
+        assert!(normal - restarted <= 3_000_000_000);
+        f.observer.pump(rt::now_ns() + 500_000_000);
+    }
+    f.finish();
+}
+
+#[test]
+fn delay_and_loss_fly_the_failsafe_and_clearing_them_recovers() {
+    let mut f = LinkedFlight::start("netem", 12.0);
+    if f.hosts.net.is_none() {
+        eprintln!("netem: skipped, no network namespaces");
+        f.finish();
+        return;
+    }
+    f.settle();
+    // 10 ms round trip: no command can meet the 1 ms budget, so the plant flies its failsafe.
+    let added = rt::now_ns();
+    f.hosts.netem(Some(&["delay", "5ms", "loss", "1%"]));
+    let failsafe = f
+        .observer
+        .until_mode(mode::FAILSAFE, added, 0, added + 5_000_000_000)
+        .unwrap_or_else(|| panic!("no FAILSAFE under netem: {:?}", f.observer.last));
+    assert!(failsafe - added <= COMMAND_TIMEOUT_NS + 2 * PERIOD_NS + 50_000_000);
+    f.observer.pump(rt::now_ns() + 2_000_000_000);
+    let low = f.observer.last.unwrap();
+    assert!(low.body.position_m[2] > 0.0, "above the ground: {low:?}");
+    let cleared = rt::now_ns();
+    f.hosts.netem(None);
+    let normal = f
+        .observer
+        .until_mode(mode::NORMAL, cleared, 0, cleared + 10_000_000_000)
+        .unwrap_or_else(|| panic!("not NORMAL once netem is gone: {:?}", f.observer.last));
+    eprintln!(
+        "netem 5 ms / 1 %: FAILSAFE after {:.0} ms; cleared, NORMAL after {:.0} ms",
+        (failsafe - added) as f64 / 1e6,
+        (normal - cleared) as f64 / 1e6
+    );
+    assert!(normal - cleared <= 2_000_000_000);
+    f.finish();
+}
+
+// ---- PSO workers on the other host ----
+
+fn pso_args<'a>(particles: &'a str, iterations: &'a str, out: &'a str) -> Vec<&'a str> {
+    vec![
+        "pso",
+        "--particles",
+        particles,
+        "--iterations",
+        iterations,
+        "--seed",
+        "11",
+        "--out",
+        out,
+    ]
+}
+
+/// `pso.json`'s result and the convergence file.
+fn pso_result(dir: &Path) -> (serde_json::Value, String) {
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pso.json")).unwrap()).unwrap();
+    (
+        json["result"].clone(),
+        std::fs::read_to_string(dir.join("convergence.csv")).unwrap(),
+    )
+}
+
+/// Runs `tuner` with `args` on `host` (or here), returns its output and wall time.
+fn run_tuner(
+    p: &mut Processes,
+    hosts: Option<&TwoHosts>,
+    name: &str,
+    args: &[&str],
+    timeout: Duration,
+) -> (Output, Duration) {
+    let mut c = match hosts {
+        Some(h) => h.on(Host::A, &binary("tuner")),
+        None => {
+            let mut c = Command::new(binary("tuner"));
+            c.stdin(Stdio::null())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped());
+            c
+        }
+    };
+    c.args(args);
+    let start = Instant::now();
+    p.spawn(name, &mut c);
+    let o = p.output(name, timeout);
+    (o, start.elapsed())
+}
+
+/// Tuning hosts: bridge A (tuner side), bridge B (workers side), `remote` workers on B (ids
+/// 0..) and `local` ones on A (ids 10..), with the remote ones' proxies up on A.
+fn tuning_hosts(test: &str, remote: u32, local: u32) -> (TwoHosts, Processes) {
+    let hosts = TwoHosts::new(test);
+    let mut p = Processes::default();
+    p.spawn("bridge-b", &mut hosts.bridge(Host::B, "workers"));
+    for id in 0..remote {
+        p.spawn(
+            &format!("worker-{id}"),
+            hosts.on(Host::B, &binary("tuner")).args([
+                "worker",
+                "--domain",
+                hosts.domain(Host::B),
+                "--id",
+                &id.to_string(),
+            ]),
+        );
+    }
+    p.spawn("bridge-a", &mut hosts.bridge(Host::A, "tuner"));
+    for id in 10..10 + local {
+        p.spawn(
+            &format!("worker-{id}"),
+            hosts.on(Host::A, &binary("tuner")).args([
+                "worker",
+                "--domain",
+                hosts.domain(Host::A),
+                "--id",
+                &id.to_string(),
+            ]),
+        );
+    }
+    await_nodes(hosts.domain(Host::A), "the workers (proxies and local)", |n| {
+        (0..remote).all(|id| count(n, &format!("worker-{id}")) >= 1)
+            && (10..10 + local).all(|id| count(n, &format!("worker-{id}")) >= 1)
+    });
+    (hosts, p)
+}
+
+#[test]
+fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let mut here = Processes::default();
+    let threads = out("threads");
+    let (o, _) = run_tuner(&mut here, None, "threads", &pso_args("8", "6", &threads), BOUND * 4);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = pso_result(Path::new(&threads));
+    for (test, remote, local) in [("psoremote", 2, 0), ("psomixed", 1, 1)] {
+        let (hosts, mut p) = tuning_hosts(test, remote, local);
+        let dest = out(test);
+        let mut args = pso_args("8", "6", &dest);
+        args.extend(["--attach", "--domain", hosts.domain(Host::A)]);
+        let (o, _) = run_tuner(&mut p, Some(&hosts), "tuner", &args, BOUND * 4);
+        assert!(o.status.success(), "{test}: {}", stderr(&o));
+        assert_eq!(pso_result(Path::new(&dest)), reference, "{test}");
+        drop(p);
+        for d in [hosts.domain(Host::A), hosts.domain(Host::B)] {
+            assert_eq!(leftovers(d), Vec::<PathBuf>::new(), "{d}");
+        }
+    }
+}
+
+#[test]
+fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let mut here = Processes::default();
+    let reference = out("reference");
+    let (o, _) = run_tuner(&mut here, None, "reference", &pso_args("8", "12", &reference), BOUND * 4);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Two remote workers and a local one: a cut leaves the local one working.
+    let (hosts, mut p) = tuning_hosts("psofault", 2, 1);
+    let mut cutter = hosts.cutter();
+    let dest = out("disturbed");
+    let mut args = pso_args("8", "12", &dest);
+    args.extend(["--attach", "--domain", hosts.domain(Host::A), "--worker-timeout", "2"]);
+    let mut c = hosts.on(Host::A, &binary("tuner"));
+    c.args(&args);
+    p.spawn("tuner", &mut c);
+    let log = BufReader::new(p.stderr("tuner"));
+    let mut lines = Vec::new();
+    let mut killed = false;
+    let mut cut: Option<std::thread::JoinHandle<()>> = None;
+    for line in log.lines() {
+        let line = line.unwrap();
+        if !killed && line.contains("iteration 3/") {
+            let pid = quadloop_tests::pids_with(&["worker", hosts.domain(Host::B), "0"]);
+            assert_eq!(pid.len(), 1, "remote worker 0");
+            signal(pid[0], libc::SIGKILL);
+            killed = true;
+        }
+        if line.contains("iteration 6/")
+            && let Some(mut c) = cutter.take()
+        {
+            // The fault lasts 2 s, longer than the lease: the remote workers leave, and
+            // come back after the restore.
+            cut = Some(std::thread::spawn(move || {
+                c.set(false);
+                std::thread::sleep(Duration::from_secs(2));
+                c.set(true);
+            }));
+        }
+        lines.push(line);
+    }
+    if let Some(t) = cut {
+        t.join().unwrap();
+    }
+    let status = p.wait("tuner", BOUND * 4);
+    assert!(status.success(), "{}", lines.join("\n"));
+    assert!(killed, "a remote worker was killed");
+    assert_eq!(
+        pso_result(Path::new(&dest)),
+        pso_result(Path::new(&reference)),
+        "{}",
+        lines.join("\n")
+    );
+}
+
+/// PSO 15 x 100 (the paper's swarm) on two remote workers against two local workers and
+/// threads: same gains, overhead per episode.
+#[test]
+#[ignore = "PSO 15 x 100 for docs/distributed.md (minutes)"]
+fn pso_15x100_on_remote_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let long = BOUND * 40;
+    let mut here = Processes::default();
+    let threads = out("threads");
+    let (o, _) = run_tuner(&mut here, None, "threads", &pso_args("15", "100", &threads), long);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let local_domain = unique_domain("pso15local");
+    let local = out("local");
+    let mut args = pso_args("15", "100", &local);
+    args.extend(["--workers", "2", "--domain", &local_domain]);
+    let (o, local_time) = run_tuner(&mut here, None, "local", &args, long);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (hosts, mut p) = tuning_hosts("pso15", 2, 0);
+    let remote = out("remote");
+    let mut args = pso_args("15", "100", &remote);
+    args.extend(["--attach", "--domain", hosts.domain(Host::A)]);
+    let (o, remote_time) = run_tuner(&mut p, Some(&hosts), "tuner", &args, long);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let reference = pso_result(Path::new(&threads));
+    assert_eq!(pso_result(Path::new(&local)), reference);
+    assert_eq!(pso_result(Path::new(&remote)), reference);
+    let episodes = 15.0 * 101.0;
+    let per = |d: Duration| d.as_secs_f64() * 1e3 / episodes;
+    eprintln!(
+        "PSO 15 x 100, two workers: local {:.1} s ({:.3} ms/episode), remote {:.1} s ({:.3} ms/episode): overhead {:+.1} %",
+        local_time.as_secs_f64(),
+        per(local_time),
+        remote_time.as_secs_f64(),
+        per(remote_time),
+        (remote_time.as_secs_f64() / local_time.as_secs_f64() - 1.0) * 100.0
+    );
+}
