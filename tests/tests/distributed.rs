@@ -29,6 +29,13 @@ const PORT: u16 = 7447;
 /// How long anything may take to come up or wind down.
 const BOUND: Duration = Duration::from_secs(30);
 
+/// One test at a time in this binary (under `cargo test` too; nextest runs the crate's tests one
+/// at a time already): each flies a real-time loop whose deadlines the others would disturb.
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 fn ip(args: &[&str]) -> bool {
     Command::new("ip")
         .args(args)
@@ -482,6 +489,7 @@ fn fly_across(test: &str, duration_s: f64, beside: bool) -> (FlightFigures, Opti
 
 #[test]
 fn a_flight_across_the_link_accounts_for_every_sample() {
+    let _serial = serial();
     let (remote, _) = fly_across("flight", 8.0, false);
     eprintln!("{TABLE_HEAD}\n{}", remote.line("across the link"));
     remote.assert_accounted("across the link");
@@ -495,6 +503,7 @@ fn a_flight_across_the_link_accounts_for_every_sample() {
 #[test]
 #[ignore = "60 s real-time flight for the measured figures (docs/distributed.md)"]
 fn sixty_seconds_across_the_link_beside_shared_memory() {
+    let _serial = serial();
     let (remote, local) = fly_across("sixty", 60.0, true);
     let local = local.unwrap();
     eprintln!(
@@ -710,6 +719,7 @@ fn assert_cuts(cuts: &[Cut]) {
 
 #[test]
 fn a_cut_link_is_a_lost_controller_and_its_return_recovers() {
+    let _serial = serial();
     // Longer than the lease: the session closes, the proxy leaves, Zenoh reconnects.
     let cuts = cut_link("cut", &[2.0]);
     assert_cuts(&cuts);
@@ -718,6 +728,7 @@ fn a_cut_link_is_a_lost_controller_and_its_return_recovers() {
 #[test]
 #[ignore = "20 link cuts in one flight, for docs/distributed.md"]
 fn twenty_link_cuts_in_a_row() {
+    let _serial = serial();
     // Shorter and longer than the lease (1 s): TCP retransmits, or the session is made again.
     let cuts_s: Vec<f64> = (0..20).map(|i| [0.5, 2.0, 1.2, 3.0][i % 4]).collect();
     let cuts = cut_link("cut20", &cuts_s);
@@ -739,6 +750,7 @@ fn twenty_link_cuts_in_a_row() {
 
 #[test]
 fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
+    let _serial = serial();
     let mut f = LinkedFlight::start("killbridge", 14.0);
     f.settle();
     for host in [Host::A, Host::B] {
@@ -776,6 +788,7 @@ fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
 
 #[test]
 fn delay_and_loss_fly_the_failsafe_and_clearing_them_recovers() {
+    let _serial = serial();
     let mut f = LinkedFlight::start("netem", 12.0);
     if f.hosts.net.is_none() {
         eprintln!("netem: skipped, no network namespaces");
@@ -900,6 +913,7 @@ fn tuning_hosts(test: &str, remote: u32, local: u32) -> (TwoHosts, Processes) {
 
 #[test]
 fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let mut here = Processes::default();
@@ -924,14 +938,16 @@ fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
 
 #[test]
 fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let mut here = Processes::default();
     let reference = out("reference");
     let (o, _) = run_tuner(&mut here, None, "reference", &pso_args("8", "12", &reference), BOUND * 4);
     assert!(o.status.success(), "{}", stderr(&o));
-    // Two remote workers and a local one: a cut leaves the local one working.
-    let (hosts, mut p) = tuning_hosts("psofault", 2, 1);
+    // Two remote workers, none local: one is killed, then the link cut leaves the tuner with no
+    // worker at all until it is restored.
+    let (hosts, mut p) = tuning_hosts("psofault", 2, 0);
     let mut cutter = hosts.cutter();
     let dest = out("disturbed");
     let mut args = pso_args("8", "12", &dest);
@@ -983,6 +999,7 @@ fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
 #[test]
 #[ignore = "PSO 15 x 100 for docs/distributed.md (minutes)"]
 fn pso_15x100_on_remote_workers() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let long = BOUND * 40;

@@ -146,6 +146,9 @@ pub struct Workers {
 const SCAN_EVERY_NS: u64 = 100_000_000;
 /// How long after a worker joins the job is published again on every scan.
 const REJOIN_NS: u64 = 2_000_000_000;
+/// How long attached workers that have all left are waited for: workers on another host
+/// (`quadloop-bridge`) leave together when the link is cut, and come back with it.
+const ALL_GONE_WAIT_NS: u64 = 60_000_000_000;
 
 /// Ids of the `tuner worker` nodes alive on `domain`.
 fn worker_ids(domain: &Domain) -> Result<Vec<u32>, TunerError> {
@@ -313,6 +316,26 @@ impl Workers {
         self.workers.iter().filter(|w| w.alive).count()
     }
 
+    /// Returns once a worker is live. Workers started here do not come back; attached ones may
+    /// (a link to their host restored), so they are waited for, up to [`ALL_GONE_WAIT_NS`].
+    fn await_live_worker(&mut self) -> Result<(), TunerError> {
+        let deadline = rt::now_ns() + ALL_GONE_WAIT_NS;
+        while self.live() == 0 {
+            if self.attached.is_none() {
+                return Err(TunerError::Process("every worker died".into()));
+            }
+            if rt::now_ns() > deadline {
+                return Err(TunerError::Process(format!(
+                    "every worker left and none came back within {} s",
+                    ALL_GONE_WAIT_NS / 1_000_000_000
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(20));
+            self.reap();
+        }
+        Ok(())
+    }
+
     fn send(&self, worker: u32, index: usize, x: &[f64]) -> Result<(), TunerError> {
         let mut values = [0.0; MAX_DIMS];
         values[..x.len()].copy_from_slice(x);
@@ -350,6 +373,7 @@ impl BatchEvaluator for Workers {
                 .inspect(|&s| next = s + 1)
         };
         for (i, x) in positions.iter().enumerate() {
+            self.await_live_worker()?;
             let slot =
                 pick(&self.workers).ok_or_else(|| TunerError::Process("no live worker".into()))?;
             self.send(self.workers[slot].id, i, x)?;
@@ -365,11 +389,15 @@ impl BatchEvaluator for Workers {
                 }
             }
             self.reap();
-            let now = rt::now_ns();
+            let mut now = rt::now_ns();
             for (i, x) in positions.iter().enumerate() {
                 let (slot, at) = sent[i];
                 if results[i].is_none() && (!self.workers[slot].alive || now > at + self.timeout_ns)
                 {
+                    if self.live() == 0 {
+                        self.await_live_worker()?;
+                        now = rt::now_ns();
+                    }
                     let Some(to) = pick(&self.workers) else {
                         return Err(TunerError::Process("every worker died".into()));
                     };
