@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 
 use bus::payload::{mode, state_flags};
 use bus::{Bus, Depth, Domain, Inbox, StateSample};
-use quadloop_tests::{Processes, TestDomain, binary, leftovers, stderr, unique_domain};
+use quadloop_tests::{Processes, TestDomain, binary, stderr, unique_domain};
 
 const PERIOD_NS: u64 = 2_000_000;
 /// The plant's default `--command-timeout-ms`.
@@ -164,6 +164,9 @@ impl TwoHosts {
         c.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
+        if std::env::var_os("QLDEBUG").is_some() {
+            c.stderr(Stdio::inherit());
+        }
         c
     }
 
@@ -216,18 +219,24 @@ impl TwoHosts {
     }
 
     /// `tc qdisc add dev <veth> root netem <params>` on both ends of the link (both
-    /// directions), or with `None` the qdisc deleted again.
-    fn netem(&self, params: Option<&[&str]>) {
+    /// directions), or with `None` the qdisc deleted again. `false` when this kernel has no
+    /// netem (the first add is refused).
+    fn netem(&self, params: Option<&[&str]>) -> bool {
         let ns = self.net.as_ref().expect("namespaces");
-        for (name, dev) in [(&ns.a, &ns.veth_a), (&ns.b, &ns.veth_b)] {
+        for (i, (name, dev)) in [(&ns.a, &ns.veth_a), (&ns.b, &ns.veth_b)].into_iter().enumerate() {
             let mut c = Command::new("ip");
             c.args(["netns", "exec", name, "tc", "qdisc"]);
             match params {
                 Some(p) => c.args(["add", "dev", dev, "root", "netem"]).args(p),
                 None => c.args(["del", "dev", dev, "root"]),
             };
-            assert!(c.status().is_ok_and(|s| s.success()), "{c:?}");
+            let ok = c.status().is_ok_and(|s| s.success());
+            if !ok && i == 0 && params.is_some() {
+                return false;
+            }
+            assert!(ok, "{c:?}");
         }
+        true
     }
 }
 
@@ -274,6 +283,15 @@ fn signal(pid: u32, sig: i32) {
 fn stop(p: &mut Processes, pid: u32, name: &str) -> Output {
     signal(pid, libc::SIGTERM);
     p.output(name, BOUND)
+}
+
+/// Nothing of `domain` is left but iceoryx2's global management segment (kept on purpose):
+/// every process left the bus cleanly or its remains were cleaned.
+fn assert_clean(domain: &str) {
+    let left = bus::cleanup::remove_leftovers(&Domain::new(domain).unwrap()).unwrap();
+    assert_eq!(left.alive_nodes, 0, "{domain}: {left:?}");
+    assert_eq!(left.stale_removed, Vec::<PathBuf>::new(), "{domain}: stale files");
+    assert_eq!(left.remaining_files, Vec::<PathBuf>::new(), "{domain}");
 }
 
 /// Polls iceoryx2's node list (a state without an event) until `ready` holds.
@@ -482,7 +500,7 @@ fn fly_across(test: &str, duration_s: f64, beside: bool) -> (FlightFigures, Opti
         .into_iter()
         .chain(local.as_deref())
     {
-        assert_eq!(leftovers(d), Vec::<PathBuf>::new(), "{d}");
+        assert_clean(d);
     }
     (remote, local_figures)
 }
@@ -798,7 +816,11 @@ fn delay_and_loss_fly_the_failsafe_and_clearing_them_recovers() {
     f.settle();
     // 10 ms round trip: no command can meet the 1 ms budget, so the plant flies its failsafe.
     let added = rt::now_ns();
-    f.hosts.netem(Some(&["delay", "5ms", "loss", "1%"]));
+    if !f.hosts.netem(Some(&["delay", "5ms", "loss", "1%"])) {
+        eprintln!("netem: skipped, this kernel has no netem qdisc (sch_netem)");
+        f.finish();
+        return;
+    }
     let failsafe = f
         .observer
         .until_mode(mode::FAILSAFE, added, 0, added + 5_000_000_000)
@@ -931,7 +953,7 @@ fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
         assert_eq!(pso_result(Path::new(&dest)), reference, "{test}");
         drop(p);
         for d in [hosts.domain(Host::A), hosts.domain(Host::B)] {
-            assert_eq!(leftovers(d), Vec::<PathBuf>::new(), "{d}");
+            assert_clean(d);
         }
     }
 }
