@@ -48,9 +48,8 @@ struct Cli {
 }
 
 fn configure(cli: &Cli) -> Result<BridgeConfig, bridge::BridgeError> {
-    let invalid = |field: &'static str| {
-        move |reason: String| bridge::BridgeError::Config { field, reason }
-    };
+    let invalid =
+        |field: &'static str| move |reason: String| bridge::BridgeError::Config { field, reason };
     let side = Side::parse(&cli.side).ok_or_else(|| {
         invalid("--side")(format!(
             "`{}`: expected plant, controller, tuner or workers",

@@ -200,6 +200,9 @@ fn spawn_out(topic: Topic, out: Out) -> JoinHandle<()> {
 }
 
 /// What arrives from the link, for the publishing thread.
+// A sample travels inline: boxing it would allocate once per sample, and the channel's slots are
+// allocated once.
+#[allow(clippy::large_enum_variant)]
 pub(crate) enum Inbound {
     Sample(Frame),
     /// A process of the other host was announced (near side).
@@ -366,12 +369,7 @@ impl<'a> Inlet<'a> {
             .out
             .iter()
             .filter(|r| r.host == Host::Proxy)
-            .map(|r| {
-                spawn_out(
-                    r.topic,
-                    self.out(r.topic, &name, Arc::clone(&stop), false),
-                )
-            })
+            .map(|r| spawn_out(r.topic, self.out(r.topic, &name, Arc::clone(&stop), false)))
             .collect();
         eprintln!("quadloop-bridge: {name} is on the other host; standing in for it");
         self.proxies.push(Proxy {

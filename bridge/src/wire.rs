@@ -136,7 +136,11 @@ mod tests {
         let mut shifted = vec![0u8; image.len() + 1];
         shifted[1..].copy_from_slice(&image);
         assert_eq!(from_bytes::<T>(&shifted[1..]), Some(sample));
-        assert_eq!(from_bytes::<T>(&image[1..]), None, "a short image is refused");
+        assert_eq!(
+            from_bytes::<T>(&image[1..]),
+            None,
+            "a short image is refused"
+        );
     }
 
     #[test]

@@ -164,9 +164,6 @@ impl TwoHosts {
         c.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        if std::env::var_os("QLDEBUG").is_some() {
-            c.stderr(Stdio::inherit());
-        }
         c
     }
 
@@ -223,7 +220,10 @@ impl TwoHosts {
     /// netem (the first add is refused).
     fn netem(&self, params: Option<&[&str]>) -> bool {
         let ns = self.net.as_ref().expect("namespaces");
-        for (i, (name, dev)) in [(&ns.a, &ns.veth_a), (&ns.b, &ns.veth_b)].into_iter().enumerate() {
+        for (i, (name, dev)) in [(&ns.a, &ns.veth_a), (&ns.b, &ns.veth_b)]
+            .into_iter()
+            .enumerate()
+        {
             let mut c = Command::new("ip");
             c.args(["netns", "exec", name, "tc", "qdisc"]);
             match params {
@@ -290,7 +290,11 @@ fn stop(p: &mut Processes, pid: u32, name: &str) -> Output {
 fn assert_clean(domain: &str) {
     let left = bus::cleanup::remove_leftovers(&Domain::new(domain).unwrap()).unwrap();
     assert_eq!(left.alive_nodes, 0, "{domain}: {left:?}");
-    assert_eq!(left.stale_removed, Vec::<PathBuf>::new(), "{domain}: stale files");
+    assert_eq!(
+        left.stale_removed,
+        Vec::<PathBuf>::new(),
+        "{domain}: stale files"
+    );
     assert_eq!(left.remaining_files, Vec::<PathBuf>::new(), "{domain}");
 }
 
@@ -303,7 +307,10 @@ fn await_nodes(domain: &str, what: &str, ready: impl Fn(&[String]) -> bool) {
         if ready(&names) {
             return;
         }
-        assert!(Instant::now() < deadline, "{what} after {BOUND:?}: {names:?}");
+        assert!(
+            Instant::now() < deadline,
+            "{what} after {BOUND:?}: {names:?}"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
 }
@@ -556,7 +563,13 @@ impl Observer {
 
     /// Reads states until one published after `since_ns` is in `mode` and has been since
     /// `held_ns` before it, or `deadline_ns` passes; returns that state's publish stamp.
-    fn until_mode(&mut self, mode: u32, since_ns: u64, held_ns: u64, deadline_ns: u64) -> Option<u64> {
+    fn until_mode(
+        &mut self,
+        mode: u32,
+        since_ns: u64,
+        held_ns: u64,
+        deadline_ns: u64,
+    ) -> Option<u64> {
         let mut entered: Option<u64> = None;
         loop {
             while let Some(s) = self.states.take().unwrap() {
@@ -643,7 +656,9 @@ impl LinkedFlight {
     /// Waits for 0.5 s of NORMAL flight.
     fn settle(&mut self) {
         let deadline = rt::now_ns() + BOUND.as_nanos() as u64;
-        let at = self.observer.until_mode(mode::NORMAL, 0, 500_000_000, deadline);
+        let at = self
+            .observer
+            .until_mode(mode::NORMAL, 0, 500_000_000, deadline);
         assert!(at.is_some(), "never NORMAL: {:?}", self.observer.last);
     }
 
@@ -701,15 +716,19 @@ fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
         let failsafe = f
             .observer
             .until_mode(mode::FAILSAFE, down, 0, down + 5_000_000_000);
-        let failsafe = failsafe.unwrap_or_else(|| {
-            panic!("no FAILSAFE within 5 s of the cut: {:?}", f.observer.last)
-        });
+        let failsafe = failsafe
+            .unwrap_or_else(|| panic!("no FAILSAFE within 5 s of the cut: {:?}", f.observer.last));
         f.observer.pump(down + (cut_s * 1e9) as u64);
         let up = cutter.set(true);
         let normal = f
             .observer
             .until_mode(mode::NORMAL, up, 0, up + 10_000_000_000)
-            .unwrap_or_else(|| panic!("not NORMAL within 10 s of the restore: {:?}", f.observer.last));
+            .unwrap_or_else(|| {
+                panic!(
+                    "not NORMAL within 10 s of the restore: {:?}",
+                    f.observer.last
+                )
+            });
         let cut = Cut {
             failsafe_after_ns: failsafe - down,
             normal_after_ns: normal - up,
@@ -772,7 +791,11 @@ fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
     let mut f = LinkedFlight::start("killbridge", 14.0);
     f.settle();
     for host in [Host::A, Host::B] {
-        let pid = if host == Host::A { f.bridge_a } else { f.bridge_b };
+        let pid = if host == Host::A {
+            f.bridge_a
+        } else {
+            f.bridge_b
+        };
         let killed = rt::now_ns();
         signal(pid, libc::SIGKILL);
         // Either way the plant loses its controller: its proxy's nodes die with bridge A, or
@@ -926,10 +949,14 @@ fn tuning_hosts(test: &str, remote: u32, local: u32) -> (TwoHosts, Processes) {
             ]),
         );
     }
-    await_nodes(hosts.domain(Host::A), "the workers (proxies and local)", |n| {
-        (0..remote).all(|id| count(n, &format!("worker-{id}")) >= 1)
-            && (10..10 + local).all(|id| count(n, &format!("worker-{id}")) >= 1)
-    });
+    await_nodes(
+        hosts.domain(Host::A),
+        "the workers (proxies and local)",
+        |n| {
+            (0..remote).all(|id| count(n, &format!("worker-{id}")) >= 1)
+                && (10..10 + local).all(|id| count(n, &format!("worker-{id}")) >= 1)
+        },
+    );
     (hosts, p)
 }
 
@@ -940,7 +967,13 @@ fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
     let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let mut here = Processes::default();
     let threads = out("threads");
-    let (o, _) = run_tuner(&mut here, None, "threads", &pso_args("8", "6", &threads), BOUND * 4);
+    let (o, _) = run_tuner(
+        &mut here,
+        None,
+        "threads",
+        &pso_args("8", "6", &threads),
+        BOUND * 4,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let reference = pso_result(Path::new(&threads));
     for (test, remote, local) in [("psoremote", 2, 0), ("psomixed", 1, 1)] {
@@ -965,7 +998,13 @@ fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
     let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let mut here = Processes::default();
     let reference = out("reference");
-    let (o, _) = run_tuner(&mut here, None, "reference", &pso_args("8", "12", &reference), BOUND * 4);
+    let (o, _) = run_tuner(
+        &mut here,
+        None,
+        "reference",
+        &pso_args("8", "12", &reference),
+        BOUND * 4,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     // Two remote workers, none local: one is killed, then the link cut leaves the tuner with no
     // worker at all until it is restored.
@@ -973,7 +1012,13 @@ fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
     let mut cutter = hosts.cutter();
     let dest = out("disturbed");
     let mut args = pso_args("8", "12", &dest);
-    args.extend(["--attach", "--domain", hosts.domain(Host::A), "--worker-timeout", "2"]);
+    args.extend([
+        "--attach",
+        "--domain",
+        hosts.domain(Host::A),
+        "--worker-timeout",
+        "2",
+    ]);
     let mut c = hosts.on(Host::A, &binary("tuner"));
     c.args(&args);
     p.spawn("tuner", &mut c);
@@ -1027,12 +1072,30 @@ fn pso_15x100_on_remote_workers() {
     let long = BOUND * 40;
     let mut here = Processes::default();
     let threads = out("threads");
-    let (o, _) = run_tuner(&mut here, None, "threads", &pso_args("15", "100", &threads), long);
+    let (o, _) = run_tuner(
+        &mut here,
+        None,
+        "threads",
+        &pso_args("15", "100", &threads),
+        long,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
+    // Local workers already running too, attached like the remote ones: the same start-up.
     let local_domain = unique_domain("pso15local");
+    for id in 0..2 {
+        here.spawn(
+            &format!("local-worker-{id}"),
+            Command::new(binary("tuner"))
+                .args(["worker", "--domain", &local_domain, "--id", &id.to_string()])
+                .stdin(Stdio::null()),
+        );
+    }
+    await_nodes(&local_domain, "the local workers", |n| {
+        count(n, "worker-0") == 1 && count(n, "worker-1") == 1
+    });
     let local = out("local");
     let mut args = pso_args("15", "100", &local);
-    args.extend(["--workers", "2", "--domain", &local_domain]);
+    args.extend(["--attach", "--domain", &local_domain]);
     let (o, local_time) = run_tuner(&mut here, None, "local", &args, long);
     assert!(o.status.success(), "{}", stderr(&o));
     let (hosts, mut p) = tuning_hosts("pso15", 2, 0);
@@ -1044,7 +1107,8 @@ fn pso_15x100_on_remote_workers() {
     let reference = pso_result(Path::new(&threads));
     assert_eq!(pso_result(Path::new(&local)), reference);
     assert_eq!(pso_result(Path::new(&remote)), reference);
-    let episodes = 15.0 * 101.0;
+    // `--iterations` counts the initial swarm's evaluation: 15 x 100 episodes.
+    let episodes = 15.0 * 100.0;
     let per = |d: Duration| d.as_secs_f64() * 1e3 / episodes;
     eprintln!(
         "PSO 15 x 100, two workers: local {:.1} s ({:.3} ms/episode), remote {:.1} s ({:.3} ms/episode): overhead {:+.1} %",
