@@ -112,12 +112,12 @@ enum Host {
 
 /// Two hosts: namespaces where they can be made, else loopback; one domain each, one link name.
 struct TwoHosts {
-    // Declared first, dropped last: after the processes and the domains' files.
-    net: Option<Namespaces>,
     port: u16,
     a: TestDomain,
     b: TestDomain,
     link: String,
+    // Fields drop in order: the namespaces go after the domains' files.
+    net: Option<Namespaces>,
 }
 
 impl TwoHosts {
@@ -606,9 +606,11 @@ impl Observer {
 
 /// A flight across the link, its processes and an observer of the plant's states.
 struct LinkedFlight {
-    hosts: TwoHosts,
+    // Fields drop in order, also when a test fails: the processes first, then the observer's
+    // node, then the domains' files and the namespaces.
     p: Processes,
     observer: Observer,
+    hosts: TwoHosts,
     bridge_a: u32,
     bridge_b: u32,
 }
@@ -1107,6 +1109,9 @@ fn pso_15x100_on_remote_workers() {
     let reference = pso_result(Path::new(&threads));
     assert_eq!(pso_result(Path::new(&local)), reference);
     assert_eq!(pso_result(Path::new(&remote)), reference);
+    drop(p);
+    drop(here);
+    assert_clean(&local_domain);
     // `--iterations` counts the initial swarm's evaluation: 15 x 100 episodes.
     let episodes = 15.0 * 100.0;
     let per = |d: Duration| d.as_secs_f64() * 1e3 / episodes;
