@@ -29,6 +29,7 @@ fn trial(name: &str, target: Target, fault: Fault, faults: u32) -> TrialResult {
         faults,
         first_fault_s: 2.0,
         fault_every_s: 1.0 + DELAY_S,
+        stagger_s: 0.0,
         domain: domain.to_string(),
         dir: dir.path().join("trial"),
     };
@@ -82,6 +83,39 @@ fn frozen_controller_is_a_dead_one_until_it_thaws() {
 fn killed_plant_silences_the_controller_and_the_flight_restarts_cleanly() {
     let r = trial("killplant", Target::Plant, Fault::Kill, 1);
     assert_eq!(r.samples_unaccounted, 0);
+}
+
+#[test]
+fn frozen_plant_flies_its_stall_on_the_failsafe_reports_it_and_tracks_again() {
+    let domain = unique_domain("stallplant");
+    let dir = tempfile::tempdir().unwrap();
+    // A hold of one second, four command timeouts: the failsafe must fly most of it.
+    let config = TrialConfig {
+        target: Target::Plant,
+        fault: Fault::Stop,
+        delay_s: 1.0,
+        duration_s: 6.0,
+        faults: 1,
+        first_fault_s: 2.0,
+        fault_every_s: 2.0,
+        stagger_s: 0.0,
+        domain: domain.to_string(),
+        dir: dir.path().join("trial"),
+    };
+    let r = run_trial(&config).expect("the trial runs");
+    let failed: Vec<String> = r
+        .checks
+        .iter()
+        .filter(|c| !c.ok)
+        .map(|c| format!("{}: {}", c.name, c.detail))
+        .collect();
+    assert!(r.ok, "{failed:#?}\n{}", table(std::slice::from_ref(&r)));
+    let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
+    assert!(
+        r.failsafe_after_s.len() == 1 && r.failsafe_after_s[0] <= bound,
+        "{:?}",
+        r.failsafe_after_s
+    );
 }
 
 #[test]

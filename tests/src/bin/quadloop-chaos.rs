@@ -1,5 +1,6 @@
 //! `quadloop-chaos`: real-time flights in which one process is killed (or frozen) at a random
-//! moment and brought back; a table per process of what the rest of the system did.
+//! moment and brought back, and whole launches disturbed from outside; a table per fault of what
+//! the rest of the system did.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,14 +11,18 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Fault injection: N real-time flights (PSO runs for workers), each with a process killed with
-/// SIGKILL (or frozen with SIGSTOP) at a random time and restarted (or continued) after a delay.
-/// Prints one table per process and `recovered: K/N`; exits 1 when any trial failed.
+/// SIGKILL (or frozen with SIGSTOP) at a random time and restarted (or continued) after a delay;
+/// or N launches disturbed from outside (double-launch, launcher-kill, launcher-interrupt,
+/// tuner-kill, pipeline-kill, neighbour, forged-end-of-run, second-publisher). Prints a table and
+/// `recovered: K/N` (or `refused: K/N`) per fault; exits 1 when any trial failed.
 #[derive(Parser)]
 #[command(name = "quadloop-chaos", version)]
 struct Cli {
     #[arg(long, default_value_t = 5)]
     trials: u32,
-    /// plant, controller, monitor, worker, or random (a random one per trial).
+    /// plant, controller, monitor, worker, or random (a random one of these per trial); or a
+    /// launch fault: double-launch, launcher-kill, launcher-interrupt, tuner-kill,
+    /// pipeline-kill, neighbour, forged-end-of-run, second-publisher.
     #[arg(long, default_value = "random")]
     process: String,
     /// KILL (then restart with the same command line) or STOP (then SIGCONT).
@@ -26,6 +31,9 @@ struct Cli {
     /// Seconds between the fault and the restart.
     #[arg(long, default_value_t = 0.5)]
     delay: f64,
+    /// With --signal STOP: how long the process stays frozen, ms (instead of --delay).
+    #[arg(long, conflicts_with = "delay")]
+    hold_ms: Option<f64>,
     /// Flight length, s.
     #[arg(long, default_value_t = 8.0)]
     duration: f64,
@@ -51,7 +59,15 @@ fn main() -> ExitCode {
             }
         },
     };
+    let hold_ok = cli
+        .hold_ms
+        .is_none_or(|h| h.is_finite() && h >= 0.0 && cli.signal == Fault::Stop);
     let invalid = [
+        (
+            "--hold-ms",
+            "a finite number of ms >= 0, with --signal STOP",
+            hold_ok,
+        ),
         (
             "--delay",
             "a finite number of seconds >= 0",
@@ -77,6 +93,7 @@ fn main() -> ExitCode {
             chrono::Utc::now().format("%Y%m%d-%H%M%S")
         ))
     });
+    let delay_s = cli.hold_ms.map_or(cli.delay, |h| h * 1e-3);
     let mut rng = ChaCha8Rng::seed_from_u64(cli.seed);
     let mut results = Vec::new();
     for trial in 0..cli.trials {
@@ -86,24 +103,49 @@ fn main() -> ExitCode {
         let config = TrialConfig {
             target,
             fault: cli.signal,
-            delay_s: cli.delay,
+            delay_s,
             duration_s: cli.duration,
             faults: cli.faults,
             first_fault_s: first,
-            fault_every_s: 1.0 + cli.delay,
+            fault_every_s: 1.0 + delay_s,
+            // Two launches 0-50 ms apart (drawn only for them, so that the other faults' seeds
+            // draw what they always did).
+            stagger_s: if target == Target::DoubleLaunch {
+                rng.random::<f64>() * 0.05
+            } else {
+                0.0
+            },
             domain: format!("chaos{}t{trial}", std::process::id()),
             dir: out.join(format!("trial-{trial:02}-{}", target.name())),
         };
-        eprint!(
-            "chaos: trial {}/{}: {} {:?} at {first:.2} s ... ",
-            trial + 1,
-            cli.trials,
-            target.name(),
-            cli.signal
-        );
+        if target.is_launch_fault() {
+            eprint!(
+                "chaos: trial {}/{}: {} at {first:.2} s ... ",
+                trial + 1,
+                cli.trials,
+                target.name()
+            );
+        } else {
+            eprint!(
+                "chaos: trial {}/{}: {} {:?} at {first:.2} s ... ",
+                trial + 1,
+                cli.trials,
+                target.name(),
+                cli.signal
+            );
+        }
         match chaos::run_trial(&config) {
             Ok(r) => {
-                eprintln!("{}", if r.ok { "recovered" } else { "FAILED" });
+                let word = match (r.ok, target.must_be_refused()) {
+                    (false, _) => "FAILED",
+                    (true, true) => "refused",
+                    (true, false) => "recovered",
+                };
+                if r.outcome.is_empty() {
+                    eprintln!("{word}");
+                } else {
+                    eprintln!("{word} ({})", r.outcome);
+                }
                 for c in r.checks.iter().filter(|c| !c.ok) {
                     eprintln!("    {}: {}", c.name, c.detail);
                 }

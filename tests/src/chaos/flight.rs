@@ -109,6 +109,9 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
     let mut restart_at_ns: Option<u64> = None;
     let mut plant_down = false;
     let mut misses_at_fault = 0;
+    let mut fault_ns = 0;
+    // A killed plant restarts from the start; a frozen one goes on with its run.
+    let plant_restarts = config.target == Target::Plant && config.fault == Fault::Kill;
     let mut outage_misses = Vec::new();
     // After a plant restart the next fault waits for the new run's states.
     let mut stale_run: Option<u64> = None;
@@ -127,9 +130,10 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
         }) && sim_time_at(&s, now) >= next_fault_s
             && procs[target].running()
         {
-            if config.target == Target::Plant {
+            if plant_restarts {
                 stale_run = Some(s.header.run_id);
             }
+            fault_ns = now;
             result.fault_at_s.push(sim_time_at(&s, now));
             result
                 .shm_files_before_fault
@@ -154,6 +158,9 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
                     procs[target].start(&config.dir).is_ok()
                 }
                 Fault::Stop => {
+                    result
+                        .figures
+                        .push(("hold_ms".into(), (rt::now_ns() - fault_ns) as f64 * 1e-6));
                     procs[target].signal(Signal::CONT);
                     true
                 }
@@ -163,7 +170,7 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
             }
             plant_down = false;
             seen.awaiting_recovery_since = seen.last_state.map(|s| sim_time_at(&s, rt::now_ns()));
-            if config.target == Target::Plant {
+            if plant_restarts {
                 // A restarted plant flies from the start: its time starts over.
                 seen.awaiting_recovery_since = Some(0.0);
                 next_fault_s = config.first_fault_s;

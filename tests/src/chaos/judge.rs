@@ -82,6 +82,9 @@ pub(super) fn judge(
                 ),
             });
         }
+        Target::Plant if config.fault == Fault::Stop => {
+            judge_stall(config, seen, &summaries, result)
+        }
         Target::Plant => {
             let log =
                 std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
@@ -163,8 +166,114 @@ pub(super) fn judge(
                 ),
             });
         }
-        Target::Worker => {}
+        _ => {}
     }
+}
+
+/// A frozen plant is, to the vehicle, a loss of commands: the periods it missed go through the
+/// watchdog (the failsafe flies them once the command timeout has passed), it reports the stall,
+/// the monitor raises `plant_stalled`, and tracking comes back.
+fn judge_stall(
+    config: &TrialConfig,
+    seen: &Observed,
+    summaries: &[serde_json::Value],
+    result: &mut TrialResult,
+) {
+    let holds_ms: Vec<f64> = result
+        .figures
+        .iter()
+        .filter(|(n, _)| n == "hold_ms")
+        .map(|(_, v)| *v)
+        .collect();
+    let stalls: Vec<u64> = summaries
+        .iter()
+        .flat_map(|s| s["events"].as_array().cloned().unwrap_or_default())
+        .filter(|e| e["kind"] == "plant_stalled")
+        .filter_map(|e| e["ticks"].as_u64())
+        .collect();
+    // Each hold is reported as at least the periods it lasted by the runner's own clock, less
+    // two: the tick in progress when it stopped, and the rounding of a hold to whole periods
+    // (measured: 500 ticks for a 1001.9 ms hold); the scheduler may add to a stall, never remove.
+    let reported = stalls.len() >= holds_ms.len()
+        && holds_ms.iter().all(|&h| {
+            stalls
+                .iter()
+                .any(|&t| t as f64 >= h * 1e-3 / PERIOD_S - 2.0)
+        });
+    result.checks.push(Check {
+        name: "the stall is reported (plant_stalled)",
+        ok: reported && !holds_ms.is_empty(),
+        detail: format!("holds {holds_ms:.1?} ms, plant_stalled events of {stalls:?} ticks"),
+    });
+    let hold_s = config.delay_s;
+    if hold_s > COMMAND_TIMEOUT_S {
+        let entries: Vec<f64> = seen
+            .mode_changes
+            .iter()
+            .filter(|(_, m)| *m == mode::FAILSAFE)
+            .map(|(t, _)| *t)
+            .collect();
+        result.failsafe_after_s = result
+            .fault_at_s
+            .iter()
+            .map(|f| {
+                entries
+                    .iter()
+                    .find(|&&t| t >= f - 2.0 * PERIOD_S)
+                    .map_or(f64::INFINITY, |t| t - f)
+            })
+            .collect();
+        // The fault time is the runner's estimate from the newest state (5 ms polls), so the
+        // bound has the poll interval beside the two periods.
+        let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
+        result.checks.push(Check {
+            name: "the failsafe flies the stall from the command timeout on",
+            ok: result.failsafe_after_s.len() == config.faults as usize
+                && result
+                    .failsafe_after_s
+                    .iter()
+                    .all(|&t| (COMMAND_TIMEOUT_S - 0.01..=bound).contains(&t)),
+            detail: format!(
+                "{:?} s after the stop (bound {bound} s)",
+                result.failsafe_after_s
+            ),
+        });
+    }
+    result.checks.push(Check {
+        name: "never below the ground",
+        ok: seen.lowest_z_in_failsafe > -0.05,
+        detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
+    });
+    let last = summaries.last();
+    let runs = last.and_then(|s| s["runs"].as_u64()).unwrap_or(0);
+    let ended = last
+        .and_then(|s| s["ended_by"].as_str().map(str::to_string))
+        .unwrap_or_default();
+    let final_error = last
+        .and_then(|s| s["final_position_error_m"].as_f64())
+        .unwrap_or(f64::INFINITY);
+    result.checks.push(Check {
+        name: "one run, ended by the plant, back on the path",
+        ok: runs == 1 && ended == "end_of_run" && final_error < 0.05,
+        detail: format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
+    });
+    result.checks.push(Check {
+        name: "normal again, tracking within 2 s of the thaw",
+        ok: seen.recovered_at_s.len() >= config.faults as usize
+            && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
+        detail: format!("recovered after {:?} s", seen.recovered_at_s),
+    });
+    let log = std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
+    let said = log.matches("no fresh state").count();
+    result.checks.push(Check {
+        name: "controller silent while the plant is frozen",
+        ok: seen.commands_while_plant_gone == 0
+            && (hold_s <= COMMAND_TIMEOUT_S || said >= config.faults as usize),
+        detail: format!(
+            "{} commands; {said} stale-state reports for {} faults",
+            seen.commands_while_plant_gone, config.faults
+        ),
+    });
 }
 
 /// Every line but the last complete, parsable and as wide as the header; the number of rows.

@@ -1,7 +1,9 @@
 //! Fault injection: real-time flights (and PSO runs) in which one process is killed with SIGKILL
 //! (or frozen with SIGSTOP) at a random moment and brought back after a delay, judged on what
-//! the rest of the system did meanwhile. `quadloop-chaos` and `scripts/chaos.sh` run trials in
-//! series and print a table per process; the fault tests run single trials.
+//! the rest of the system did meanwhile; and whole launches disturbed from outside (a second
+//! launch, the launcher or the tuner killed, a neighbour domain, a forger on the loop's topics).
+//! `quadloop-chaos` and `scripts/chaos.sh` run trials in series and print a table per fault;
+//! the fault tests run single trials.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -16,16 +18,18 @@ use crate::{binary, processes_on};
 
 mod flight;
 mod judge;
+mod launcher;
 mod process;
 mod report;
 mod worker;
 
 use flight::flight_trial;
+use launcher::{launcher_trial, tuner_trial};
 use process::Proc;
 pub use report::table;
 use worker::worker_trial;
 
-/// The process a trial disturbs.
+/// The process a trial disturbs, or the disturbance of a whole launch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Target {
@@ -34,14 +38,47 @@ pub enum Target {
     Monitor,
     /// A `tuner worker` of a PSO run on the bus.
     Worker,
+    /// Two launches on one domain, started 0-50 ms apart: one flies, the other is refused.
+    DoubleLaunch,
+    /// The launcher SIGKILLed mid-flight: its processes end within 1 s, the next launch cleans.
+    LauncherKill,
+    /// Two SIGINTs 30 ms apart to the launcher mid-flight: the teardown still completes.
+    LauncherInterrupt,
+    /// `tuner pso --workers 2` SIGKILLed: both workers end within 1 s.
+    TunerKill,
+    /// `tuner pso --via pipeline` SIGKILLed: its plant and controller end within 1 s.
+    PipelineKill,
+    /// A launch on `D` while `D_2` flies: `D_2`'s files and flight are untouched.
+    Neighbour,
+    /// A forger publishes an END_OF_RUN on the flight's state topic.
+    ForgedEndOfRun,
+    /// A forger publishes commands on the flight's command topic.
+    SecondPublisher,
 }
 
 impl Target {
+    /// The processes of a flight or a PSO run, one of which `--process random` disturbs.
     pub const ALL: [Target; 4] = [
         Target::Plant,
         Target::Controller,
         Target::Monitor,
         Target::Worker,
+    ];
+
+    /// Every fault the runner knows.
+    pub const EVERY: [Target; 12] = [
+        Target::Plant,
+        Target::Controller,
+        Target::Monitor,
+        Target::Worker,
+        Target::DoubleLaunch,
+        Target::LauncherKill,
+        Target::LauncherInterrupt,
+        Target::TunerKill,
+        Target::PipelineKill,
+        Target::Neighbour,
+        Target::ForgedEndOfRun,
+        Target::SecondPublisher,
     ];
 
     pub fn name(self) -> &'static str {
@@ -50,19 +87,42 @@ impl Target {
             Target::Controller => "controller",
             Target::Monitor => "monitor",
             Target::Worker => "worker",
+            Target::DoubleLaunch => "double-launch",
+            Target::LauncherKill => "launcher-kill",
+            Target::LauncherInterrupt => "launcher-interrupt",
+            Target::TunerKill => "tuner-kill",
+            Target::PipelineKill => "pipeline-kill",
+            Target::Neighbour => "neighbour",
+            Target::ForgedEndOfRun => "forged-end-of-run",
+            Target::SecondPublisher => "second-publisher",
         }
+    }
+
+    /// A fault on a whole launch (or tuner run), rather than on one process of a flight.
+    pub fn is_launch_fault(self) -> bool {
+        !Target::ALL.contains(&self)
+    }
+
+    /// Faults the system must refuse (`refused: K/N`) rather than recover from.
+    pub fn must_be_refused(self) -> bool {
+        matches!(
+            self,
+            Target::DoubleLaunch | Target::ForgedEndOfRun | Target::SecondPublisher
+        )
     }
 }
 
 impl std::str::FromStr for Target {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Target::ALL
+        Target::EVERY
             .into_iter()
             .find(|t| t.name() == s)
             .ok_or_else(|| {
+                let names: Vec<&str> = Target::EVERY.iter().map(|t| t.name()).collect();
                 format!(
-                    "unknown process `{s}`; expected plant, controller, monitor, worker or random"
+                    "unknown process `{s}`; expected {} or random",
+                    names.join(", ")
                 )
             })
     }
@@ -102,6 +162,8 @@ pub struct TrialConfig {
     /// Simulated time of the first fault (then one every `fault_every_s`).
     pub first_fault_s: f64,
     pub fault_every_s: f64,
+    /// Double launch: the second launch starts this long after the first, s.
+    pub stagger_s: f64,
     pub domain: String,
     pub dir: PathBuf,
 }
@@ -138,6 +200,10 @@ pub struct TrialResult {
     /// with every process up: they must not grow from one fault to the next.
     pub shm_files_before_fault: Vec<usize>,
     pub checks: Vec<Check>,
+    /// Launch faults: what happened, in a few words ("refused", "flagged, exit 3", ...).
+    pub outcome: String,
+    /// Launch faults: the trial's measured figures by name (units in the name).
+    pub figures: Vec<(String, f64)>,
     pub ok: bool,
 }
 
@@ -166,12 +232,15 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
         leaked_files: Vec::new(),
         shm_files_before_fault: Vec::new(),
         checks: Vec::new(),
+        outcome: String::new(),
+        figures: Vec::new(),
         ok: false,
     };
-    if config.target == Target::Worker {
-        worker_trial(config, &mut result)?;
-    } else {
-        flight_trial(config, &mut result)?;
+    match config.target {
+        Target::Worker => worker_trial(config, &mut result)?,
+        Target::TunerKill | Target::PipelineKill => tuner_trial(config, &mut result)?,
+        t if t.is_launch_fault() => launcher_trial(config, &mut result)?,
+        _ => flight_trial(config, &mut result)?,
     }
     let domain = Domain::new(&config.domain).expect("a valid domain");
     let leftovers = bus::cleanup::remove_leftovers(&domain).map_err(std::io::Error::other)?;
@@ -200,6 +269,18 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
             result.shm_files_before_fault
         ),
     });
+    // The lock file of a launch's domain outlives it (removing a lock file is a race with the
+    // next holder); the runner's domains are its own, so it removes theirs.
+    if config.target.is_launch_fault() {
+        for d in [
+            config.domain.clone(),
+            launcher::neighbour_of(&config.domain),
+        ] {
+            if let Ok(d) = Domain::new(&d) {
+                let _ = std::fs::remove_file(supervisor::DomainLock::path(&d));
+            }
+        }
+    }
     result.ok = result.checks.iter().all(|c| c.ok);
     Ok(result)
 }

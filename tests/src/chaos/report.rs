@@ -69,18 +69,101 @@ pub fn table(results: &[TrialResult]) -> String {
             format!("{}/{}", rs.iter().filter(|r| r.ok).count(), rs.len()),
         ]);
     }
-    let mut out = table.markdown();
-    for target in Target::ALL {
+    let mut out = if results.iter().any(|r| !r.target.is_launch_fault()) {
+        table.markdown()
+    } else {
+        String::new()
+    };
+    if results.iter().any(|r| r.target.is_launch_fault()) {
+        if !out.is_empty() {
+            out.push('\n');
+        }
+        out.push_str(&launch_table(results));
+    }
+    for target in Target::EVERY {
         let rs: Vec<&TrialResult> = results.iter().filter(|r| r.target == target).collect();
         if !rs.is_empty() {
             let _ = writeln!(
                 out,
-                "\n{}: recovered: {}/{}",
+                "\n{}: {}: {}/{}",
                 target.name(),
+                if target.must_be_refused() {
+                    "refused"
+                } else {
+                    "recovered"
+                },
                 rs.iter().filter(|r| r.ok).count(),
                 rs.len()
             );
         }
     }
     out
+}
+
+/// The launch faults: what happened (each outcome and how often), the figures, and the verdict.
+fn launch_table(results: &[TrialResult]) -> String {
+    use plots::Align::{Left, Right};
+    let mut table = plots::Table::new(&[
+        ("fault", Left),
+        ("trials", Right),
+        ("outcome", Left),
+        ("figures: median / max", Left),
+        ("left behind", Right),
+        ("result", Right),
+    ]);
+    for target in Target::EVERY.into_iter().filter(|t| t.is_launch_fault()) {
+        let rs: Vec<&TrialResult> = results.iter().filter(|r| r.target == target).collect();
+        if rs.is_empty() {
+            continue;
+        }
+        let mut outcomes: Vec<(String, usize)> = Vec::new();
+        let mut names: Vec<&str> = Vec::new();
+        for r in &rs {
+            match outcomes.iter_mut().find(|(o, _)| *o == r.outcome) {
+                Some((_, n)) => *n += 1,
+                None => outcomes.push((r.outcome.clone(), 1)),
+            }
+            for (n, _) in &r.figures {
+                if !names.contains(&n.as_str()) {
+                    names.push(n);
+                }
+            }
+        }
+        let figures: Vec<String> = names
+            .iter()
+            .map(|name| {
+                let mut v: Vec<f64> = rs
+                    .iter()
+                    .flat_map(|r| r.figures.iter().filter(|(n, _)| n == name).map(|f| f.1))
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                format!("{name} {:.1} / {:.1}", v[v.len() / 2], v[v.len() - 1])
+            })
+            .collect();
+        table.row([
+            target.name().to_string(),
+            rs.len().to_string(),
+            outcomes
+                .iter()
+                .map(|(o, n)| format!("{n}× {o}"))
+                .collect::<Vec<_>>()
+                .join("; "),
+            figures.join("; "),
+            rs.iter()
+                .map(|r| r.leaked_processes.len() + r.leaked_files.len())
+                .sum::<usize>()
+                .to_string(),
+            format!(
+                "{} {}/{}",
+                if target.must_be_refused() {
+                    "refused"
+                } else {
+                    "recovered"
+                },
+                rs.iter().filter(|r| r.ok).count(),
+                rs.len()
+            ),
+        ]);
+    }
+    table.markdown()
 }
