@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
 # Fault injection from the command line: real-time flights (and PSO runs for workers) in which a
-# process is killed (or frozen) at a random moment and restarted, each trial on its own iceoryx2
-# domain. Prints a table per process and `recovered: K/N`; writes chaos.md and chaos.json.
+# process is killed (or frozen) at a random moment and restarted, or whole launches disturbed
+# from outside (a second launch, the launcher or the tuner killed, a neighbour domain, a forger),
+# each trial on its own iceoryx2 domain. Prints a table per fault and `recovered: K/N` (or
+# `refused: K/N`); writes chaos.md and chaos.json.
 #
 #   scripts/chaos.sh --trials 20 --process controller
 #   scripts/chaos.sh --trials 10 --process random --signal STOP --faults 5
+#   scripts/chaos.sh --trials 20 --process plant --signal STOP --hold-ms 1000
+#   scripts/chaos.sh --trials 20 --process double-launch --duration 5
 #
-# All options are quadloop-chaos's (see --help). Exit code: 0 when every trial recovered, 1 when
-# one did not (its failed checks are printed), 2 for bad input.
+# All options are quadloop-chaos's (see --help). Exit code: 0 when every trial recovered (or was
+# refused), 1 when one did not (its failed checks are printed), 2 for bad input.
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
