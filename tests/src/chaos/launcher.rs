@@ -261,17 +261,24 @@ pub(super) fn launcher_trial(config: &TrialConfig, result: &mut TrialResult) -> 
 /// exits 2 naming the flying one's pid.
 fn double_launch(config: &TrialConfig, result: &mut TrialResult) -> io::Result<()> {
     let d = &config.domain;
-    let mut first = Launch::start(d, &config.dir.join("first"), config.duration_s)?;
+    let first = Launch::start(d, &config.dir.join("first"), config.duration_s)?;
     rt::sleep_until_ns(rt::now_ns() + (config.stagger_s * 1e9) as u64);
-    let mut second = Launch::start(d, &config.dir.join("second"), config.duration_s)?;
+    let second = Launch::start(d, &config.dir.join("second"), config.duration_s)?;
     result
         .figures
         .push(("stagger_ms".into(), config.stagger_s * 1e3));
-    let exits = [
-        first.finish(LAUNCH_TIMEOUT_NS)?,
-        second.finish(LAUNCH_TIMEOUT_NS)?,
-    ];
-    let launches = [&first, &second];
+    // Both waited on at once, so that each is reaped (and its wall time taken) as it exits.
+    let mut launches = [first, second];
+    let deadline = rt::now_ns() + LAUNCH_TIMEOUT_NS;
+    let mut procs: Vec<&mut supervisor::Proc> = launches.iter_mut().map(|l| &mut l.proc).collect();
+    while procs.iter().any(|p| p.exit().is_none()) && rt::now_ns() < deadline {
+        for p in procs.iter_mut() {
+            p.wait(rt::now_ns() + 5_000_000, None)
+                .map_err(io::Error::other)?;
+        }
+    }
+    let exits = [launches[0].proc.exit(), launches[1].proc.exit()];
+    let [first, second] = &launches;
     let flew: Vec<usize> = (0..2).filter(|&i| exit_code(exits[i]) == Some(0)).collect();
     let refused: Vec<usize> = (0..2).filter(|&i| exit_code(exits[i]) == Some(2)).collect();
     let named = match (flew.as_slice(), refused.as_slice()) {
