@@ -112,6 +112,22 @@ fn await_flight(
     domain: &str,
     sim_time_s: f64,
 ) -> io::Result<Option<StateSample>> {
+    Ok(observe_flight(parent, domain, sim_time_s)?.map(|(state, _observer)| state))
+}
+
+/// A subscriber of a flight's states, on the flight's bus (the port dropped before the node).
+struct Observer {
+    _states: bus::Inbox<StateSample>,
+    _bus: Bus,
+}
+
+/// [`await_flight`], the observer kept: its node's files stay until it is dropped (when it
+/// leaves, the flight's publishers remove its connections a moment later).
+fn observe_flight(
+    parent: &mut supervisor::Proc,
+    domain: &str,
+    sim_time_s: f64,
+) -> io::Result<Option<(StateSample, Observer)>> {
     let d = Domain::new(domain).map_err(io::Error::other)?;
     let deadline = rt::now_ns() + 60_000_000_000;
     let parent_alive = |p: &mut supervisor::Proc| -> io::Result<bool> {
@@ -140,7 +156,13 @@ fn await_flight(
         if let Some(s) = states.take().map_err(io::Error::other)?
             && s.header.sim_time_s >= sim_time_s
         {
-            return Ok(Some(s));
+            return Ok(Some((
+                s,
+                Observer {
+                    _states: states,
+                    _bus: bus,
+                },
+            )));
         }
         rt::sleep_until_ns(rt::now_ns() + 2_000_000);
     }
@@ -403,7 +425,10 @@ fn neighbour(config: &TrialConfig, result: &mut TrialResult) -> io::Result<()> {
     let n = neighbour_of(d);
     let nd = Domain::new(&n).map_err(io::Error::other)?;
     let mut flying = Launch::start(&n, &config.dir.join("neighbour"), config.duration_s)?;
-    let Some(state) = await_flight(&mut flying.proc, &n, config.first_fault_s)? else {
+    // The observer stays on the neighbour's bus until the comparison is made: its leaving would
+    // change the neighbour's files (its connections are removed) without the launch's doing.
+    let Some((state, observer)) = observe_flight(&mut flying.proc, &n, config.first_fault_s)?
+    else {
         check(
             result,
             "the neighbour's flight started",
@@ -429,6 +454,7 @@ fn neighbour(config: &TrialConfig, result: &mut TrialResult) -> io::Result<()> {
         .filter(|(f, id)| inode(f) != *id)
         .map(|(f, _)| f)
         .collect();
+    drop(observer);
     result
         .figures
         .push(("neighbour_files".into(), before.len() as f64));
