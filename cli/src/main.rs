@@ -164,9 +164,14 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         "--scenario".into(),
         a.scenario,
     ];
+    // Lockstep has no deadlines, and SCHED_FIFO spinning would starve the monitor of the CPUs.
+    let rt_priority = a
+        .rt_priority
+        .clone()
+        .or_else(|| a.lockstep.then(|| "0".to_string()));
     for args in [&mut plant, &mut controller] {
         args.extend(["--wait".to_string(), a.wait.clone()]);
-        if let Some(p) = &a.rt_priority {
+        if let Some(p) = &rt_priority {
             args.extend(["--rt-priority".to_string(), p.clone()]);
         }
         if !a.allow_idle_states {

@@ -93,6 +93,8 @@ impl<'a> Pipeline<'a> {
                 .args(common)
                 .args(extra)
                 .args(placement(cpu))
+                // Lockstep: SCHED_FIFO spinning would starve this tuner of the CPUs it drains on.
+                .args(["--rt-priority", "0"])
                 .stdin(Stdio::null());
             let child = supervisor::Proc::spawn(name, &mut command)
                 .map_err(|e| TunerError::Process(format!("{e} (from {})", bin_dir.display())))?;

@@ -70,6 +70,9 @@ struct Watch {
     /// The plant runs seen lately (a ring): a command for none of them is foreign.
     runs_seen: [u64; 8],
     runs_seen_next: usize,
+    /// Run ids of commands that came before any state of their run (a ring).
+    unknown_command_runs: [u64; 8],
+    unknown_next: usize,
 }
 
 /// How often the monitor reads which processes are alive.
@@ -219,12 +222,12 @@ impl Watch {
         self.histograms
             .response
             .record(h.publish_stamp_ns.saturating_sub(h.state_stamp_ns));
-        let current = self.run_id();
-        // A command for a run that ended since (a restarted plant) is stale, not foreign.
-        if self.last_state.is_some() && (h.run_id == 0 || !self.runs_seen.contains(&h.run_id)) {
-            self.judge.flag(Corruption::ForeignSamples, || {
-                format!("a command for run {} during run {}", h.run_id, current)
-            });
+        // A command for a run not seen yet may precede that run's first state (a restarted
+        // plant): it is judged at the end, once every state has been seen.
+        if h.run_id == 0 || !self.runs_seen.contains(&h.run_id) {
+            self.unknown_command_runs[self.unknown_next % self.unknown_command_runs.len()] =
+                h.run_id;
+            self.unknown_next += 1;
         }
         if let Some(pair) = self.tracker.on_command(c) {
             match self.tracker.divergence() {
@@ -332,6 +335,15 @@ impl Watch {
         let miss_rate = deadline_misses as f64 / self.served_periods.max(1) as f64;
         let mut judge = self.judge.clone();
         judge.check_miss_rate(miss_rate);
+        let filled = self.unknown_next.min(self.unknown_command_runs.len());
+        if let Some(run) = self.unknown_command_runs[..filled]
+            .iter()
+            .find(|r| **r == 0 || !self.runs_seen.contains(r))
+        {
+            judge.flag(Corruption::ForeignSamples, || {
+                format!("commands for run {run}, whose plant never published a state")
+            });
+        }
         let reasons = judge.reasons();
         Summary {
             schema: SCHEMA.into(),

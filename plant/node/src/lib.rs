@@ -132,6 +132,9 @@ const WATCH_EVERY: Duration = Duration::from_millis(20);
 /// Added to the precise sleep's lead: the spin's first turns and the clock read.
 const WAKE_MARGIN_NS: u64 = 5_000;
 
+/// How often a plant waiting for a lockstep command looks at its stop flag.
+const STOP_CHECK_NS: u64 = 100_000_000;
+
 /// How often a serving plant looks at its stop flag while no episode is asked for.
 const IDLE_CHECK_NS: u64 = 100_000_000;
 
@@ -268,9 +271,23 @@ fn fly(
                 config.command_budget_ns
             };
         waiter.expect(Some(stamp));
-        let command = waiter.wait(commands, budget_end, |c| {
-            c.header.state_seq == seq && c.header.run_id == run_id
-        })?;
+        let answers = |c: &CommandSample| c.header.state_seq == seq && c.header.run_id == run_id;
+        // Lockstep waits long for its command: in slices, so that a stop is seen within one.
+        let mut command = None;
+        loop {
+            let slice_end = budget_end.min(rt::now_ns() + STOP_CHECK_NS);
+            command = command.or(waiter.wait(commands, slice_end, answers)?);
+            if command.is_some() || rt::now_ns() >= budget_end {
+                break;
+            }
+            if stop.load(Ordering::Relaxed) {
+                report.stopped_early = true;
+                break;
+            }
+        }
+        if report.stopped_early {
+            break;
+        }
         let in_hand = rt::now_ns();
         figures.flags = 0;
         let fresh = command
@@ -294,8 +311,10 @@ fn fly(
             }
         }
         if let Some(w) = &watcher {
+            // On the clock of the periods' deadlines, like the periods of a stall: a command that
+            // comes after the plant was frozen answers its own period, not the present.
             let dead = controller_dead(w);
-            held = watchdog.wrench(in_hand, tick, tick as f64 * dt, plant.state(), fresh, dead);
+            held = watchdog.wrench(deadline, tick, tick as f64 * dt, plant.state(), fresh, dead);
         }
 
         let step_start = rt::now_ns();

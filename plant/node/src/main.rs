@@ -75,7 +75,13 @@ fn main() -> ExitCode {
     if cli.check {
         return ExitCode::SUCCESS;
     }
-    let (_rt, stop) = rt::enter_loop("plant", &cli.rt.options());
+    let mut options = cli.rt.options();
+    // Lockstep has no deadlines, and SCHED_FIFO spinning would starve its observers (the
+    // monitor, the tuner) of the CPUs: unless a priority is given, it runs on SCHED_OTHER.
+    if config.lockstep && options.scheduling == rt::Scheduling::Auto {
+        options.scheduling = rt::Scheduling::Other;
+    }
+    let (_rt, stop) = rt::enter_loop("plant", &options);
     match node::run(&config, &stop) {
         Ok(r) => {
             eprintln!(
