@@ -121,7 +121,8 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     let mut procs = Vec::with_capacity(3);
     let verdict = fly(config, stop, &mut procs, [&monitor, &controller, &plant]);
     // Teardown: SIGTERM to what still runs, a grace period, SIGKILL; all reaped.
-    supervisor::terminate_all(&mut procs)?;
+    // The domain is cleaned even when the teardown failed; its error is reported after.
+    let torn_down = supervisor::terminate_all(&mut procs);
     if let Ok(left) = bus::cleanup::remove_leftovers(&config.domain)
         && !left.remaining_files.is_empty()
     {
@@ -131,6 +132,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
             config.domain.name()
         );
     }
+    torn_down?;
     let verdict = verdict?;
     if let Verdict::Failed { reason, .. } = &verdict {
         eprintln!("launch: {reason}");
@@ -234,7 +236,9 @@ fn first_failure(procs: &[Proc]) -> Option<Verdict> {
             return None;
         }
         let code = match (p.name(), exit.code()) {
-            ("monitor", Some(c)) => u8::try_from(c).unwrap_or(1),
+            // Its verdict codes (3-8) are the flight's; anything else (a panic's 101) is a
+            // failure like any process's.
+            ("monitor", Some(c @ 3..=8)) => c as u8,
             _ => 1,
         };
         Some(Verdict::Failed {
