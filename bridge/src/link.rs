@@ -240,8 +240,12 @@ mod tests {
         let l = link();
         assert_eq!(
             l.data_key(Topic::State),
-            "quadloop/lab/state/quadloop.StateSample.v2"
+            format!(
+                "quadloop/lab/state/{}",
+                <bus::StateSample as bus::Payload>::TYPE_NAME
+            )
         );
+        assert!(l.data_key(Topic::State).ends_with(".v3"), "schema v3");
         assert_eq!(l.node_key("worker-2"), "quadloop/lab/node/worker-2");
         assert_eq!(
             l.node_of_key("quadloop/lab/node/worker-2"),

@@ -192,13 +192,14 @@ fn judge_stall(
         .filter_map(|e| e["ticks"].as_u64())
         .collect();
     // Each hold is reported as at least the periods it lasted by the runner's own clock, less
-    // two: the tick in progress when it stopped, and the rounding of a hold to whole periods
-    // (measured: 500 ticks for a 1001.9 ms hold); the scheduler may add to a stall, never remove.
+    // three: the period in progress when it stopped and the first one after it resumed are
+    // published (not skipped), and a hold is whole periods rounded down (measured: 500 ticks for
+    // 1001.9 ms, 499 for 1002.1 ms); the scheduler may add to a stall, never remove.
     let reported = stalls.len() >= holds_ms.len()
         && holds_ms.iter().all(|&h| {
             stalls
                 .iter()
-                .any(|&t| t as f64 >= h * 1e-3 / PERIOD_S - 2.0)
+                .any(|&t| t as f64 >= h * 1e-3 / PERIOD_S - 3.0)
         });
     result.checks.push(Check {
         name: "the stall is reported (plant_stalled)",
