@@ -34,12 +34,7 @@ fn trial(name: &str, target: Target, fault: Fault, faults: u32) -> TrialResult {
         dir: dir.path().join("trial"),
     };
     let r = run_trial(&config).expect("the trial runs");
-    let failed: Vec<String> = r
-        .checks
-        .iter()
-        .filter(|c| !c.ok)
-        .map(|c| format!("{}: {}", c.name, c.detail))
-        .collect();
+    let failed = r.failed_checks();
     assert!(
         r.ok,
         "{} {:?} x{faults}: {failed:#?}\n{}",
@@ -103,12 +98,7 @@ fn frozen_plant_flies_its_stall_on_the_failsafe_reports_it_and_tracks_again() {
         dir: dir.path().join("trial"),
     };
     let r = run_trial(&config).expect("the trial runs");
-    let failed: Vec<String> = r
-        .checks
-        .iter()
-        .filter(|c| !c.ok)
-        .map(|c| format!("{}: {}", c.name, c.detail))
-        .collect();
+    let failed = r.failed_checks();
     assert!(r.ok, "{failed:#?}\n{}", table(std::slice::from_ref(&r)));
     let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
     assert!(

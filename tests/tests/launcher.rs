@@ -24,12 +24,7 @@ fn trial(name: &str, target: Target, duration_s: f64) -> TrialResult {
         dir: dir.path().join("trial"),
     };
     let r = run_trial(&config).expect("the trial runs");
-    let failed: Vec<String> = r
-        .checks
-        .iter()
-        .filter(|c| !c.ok)
-        .map(|c| format!("{}: {}", c.name, c.detail))
-        .collect();
+    let failed = r.failed_checks();
     assert!(
         r.ok,
         "{}: {failed:#?}\n{}",

@@ -214,6 +214,17 @@ const PERIOD_S: f64 = 0.002;
 /// Position error under which tracking counts as recovered, m.
 const RECOVERED_M: f64 = 0.1;
 
+impl TrialResult {
+    /// The checks that failed, as `name: detail` lines.
+    pub fn failed_checks(&self) -> Vec<String> {
+        self.checks
+            .iter()
+            .filter(|c| !c.ok)
+            .map(|c| format!("{}: {}", c.name, c.detail))
+            .collect()
+    }
+}
+
 /// Runs one trial: a flight (or, for workers, a PSO run) with `config.faults` faults.
 pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
     std::fs::create_dir_all(&config.dir)?;
