@@ -29,6 +29,15 @@ pub enum BusError {
         #[source]
         source: Source,
     },
+    #[error(
+        "topic `{service}` was created by another process for {admits} publishers, where quadloop \
+         creates it for {ours}: is a foreign process on this domain?"
+    )]
+    TopicWidened {
+        service: String,
+        admits: usize,
+        ours: usize,
+    },
     #[error("iceoryx2 node `{node}` on domain `{domain}`: {action} failed: {source}")]
     Node {
         node: String,

@@ -49,39 +49,25 @@ pub trait Payload: ZeroCopySend + Copy + Debug + 'static {
     const TYPE_NAME: &'static str;
 }
 
-impl Payload for StateSample {
-    const TOPIC: Topic = Topic::State;
-    const TYPE_NAME: &'static str = "quadloop.StateSample.v3";
+/// Each payload's topic and iceoryx2 type name; the name carries the schema version, so that
+/// binaries of two versions refuse each other's topics.
+macro_rules! payloads {
+    ($($sample:ty => $topic:ident, $type_name:literal;)*) => {
+        $(impl Payload for $sample {
+            const TOPIC: Topic = Topic::$topic;
+            const TYPE_NAME: &'static str = $type_name;
+        })*
+    };
 }
 
-impl Payload for CommandSample {
-    const TOPIC: Topic = Topic::Command;
-    const TYPE_NAME: &'static str = "quadloop.CommandSample.v3";
-}
-
-impl Payload for GainsSample {
-    const TOPIC: Topic = Topic::Gains;
-    const TYPE_NAME: &'static str = "quadloop.GainsSample.v3";
-}
-
-impl Payload for EpisodeSample {
-    const TOPIC: Topic = Topic::Episode;
-    const TYPE_NAME: &'static str = "quadloop.EpisodeSample.v3";
-}
-
-impl Payload for JobSample {
-    const TOPIC: Topic = Topic::Job;
-    const TYPE_NAME: &'static str = "quadloop.JobSample.v3";
-}
-
-impl Payload for CandidateSample {
-    const TOPIC: Topic = Topic::Candidates;
-    const TYPE_NAME: &'static str = "quadloop.CandidateSample.v3";
-}
-
-impl Payload for FitnessSample {
-    const TOPIC: Topic = Topic::Fitness;
-    const TYPE_NAME: &'static str = "quadloop.FitnessSample.v3";
+payloads! {
+    StateSample => State, "quadloop.StateSample.v3";
+    CommandSample => Command, "quadloop.CommandSample.v3";
+    GainsSample => Gains, "quadloop.GainsSample.v3";
+    EpisodeSample => Episode, "quadloop.EpisodeSample.v3";
+    JobSample => Job, "quadloop.JobSample.v3";
+    CandidateSample => Candidates, "quadloop.CandidateSample.v3";
+    FitnessSample => Fitness, "quadloop.FitnessSample.v3";
 }
 
 /// How many samples a subscriber keeps.
@@ -273,6 +259,20 @@ impl Bus {
                 ours: T::TYPE_NAME,
             },
             other => other.into_bus_error(&name, "opening the topic"),
+        })
+        .and_then(|service| {
+            // iceoryx2 opens a service that admits at least what is asked: one created by
+            // another process for more publishers would let a second plant or a forger in.
+            let admits = service.static_config().max_publishers();
+            if admits == T::TOPIC.max_publishers() {
+                Ok(service)
+            } else {
+                Err(BusError::TopicWidened {
+                    service: name.clone(),
+                    admits,
+                    ours: T::TOPIC.max_publishers(),
+                })
+            }
         })
     }
 

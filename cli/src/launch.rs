@@ -7,12 +7,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use bus::Domain;
+use monitor::verdict::Corruption;
 use supervisor::{DomainLock, Proc, Stop, SupervisorError, Waited};
 
 /// How long monitor and controller have to be on the bus.
 const READY_TIMEOUT_NS: u64 = 10_000_000_000;
 /// How long controller and monitor have to finish after the plant's end of run.
 const FINISH_TIMEOUT_NS: u64 = 10_000_000_000;
+/// How much longer than its flight the plant may take before the launch gives up on it (a
+/// frozen plant, a machine that starves it).
+const PLANT_GRACE_S: f64 = 60.0;
 
 /// A flight as the user asked for it; every process checks its own part.
 #[derive(Debug, Clone)]
@@ -27,6 +31,9 @@ pub struct LaunchConfig {
     /// A `latest` link to `out_dir` to make in this directory, when the run directory is the
     /// default one.
     pub latest_link_in: Option<PathBuf>,
+    /// The flight's length, when the launcher could read it: the plant must end within it and
+    /// [`PLANT_GRACE_S`].
+    pub flight_s: Option<f64>,
     pub plant_args: Vec<String>,
     pub controller_args: Vec<String>,
     pub monitor_args: Vec<String>,
@@ -64,6 +71,11 @@ pub enum LaunchError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(
+        "--out {}: holds an earlier flight ({file}); give a new directory or remove it",
+        path.display()
+    )]
+    OutUsed { path: PathBuf, file: &'static str },
     #[error("domain `{domain}` has live iceoryx2 nodes ({nodes}); pick another with --domain")]
     DomainInUse { domain: String, nodes: String },
     #[error("{} is missing: build it with `cargo build --release --workspace`", path.display())]
@@ -95,8 +107,18 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     };
     let (plant, controller, monitor) = (bin("plant")?, bin("controller")?, bin("monitor")?);
     // Bad input stops here, before anything flies: each process checks its own arguments.
-    check(&plant, "plant", &config.plant_args)?;
-    check(&controller, "controller", &config.controller_args)?;
+    for (path, name, args) in [
+        (&plant, "plant", &config.plant_args),
+        (&controller, "controller", &config.controller_args),
+        (&monitor, "monitor", &config.monitor_args),
+    ] {
+        let checked = check(path, name, args);
+        // A Ctrl-C reaches the checking process too: it is an interruption, not bad input.
+        if stop.is_set() {
+            return Ok(Verdict::Interrupted);
+        }
+        checked?;
+    }
     prepare_out_dir(&config.out_dir)?;
     let _lock = DomainLock::acquire(&config.domain)?;
     let alive = bus::cleanup::alive_node_names(&config.domain).map_err(SupervisorError::from)?;
@@ -187,10 +209,22 @@ fn fly(
 
     // Until the plant ends (or something fails, or a signal comes).
     let plant_at = procs.len() - 1;
+    let plant_by = config.flight_s.map_or(u64::MAX, |s| {
+        rt::now_ns().saturating_add(((s + PLANT_GRACE_S) * 1e9) as u64)
+    });
     while procs[plant_at].exit().is_none() {
-        match supervisor::wait_any(procs, u64::MAX, Some(stop))? {
+        match supervisor::wait_any(procs, plant_by, Some(stop))? {
             Waited::Stopped => return Ok(Verdict::Interrupted),
-            Waited::Deadline => {}
+            Waited::Deadline => {
+                return Ok(Verdict::Failed {
+                    code: 1,
+                    reason: format!(
+                        "the plant did not end its {:.1} s flight within {PLANT_GRACE_S:.0} s more \
+                         (frozen, or starved of the CPU?)",
+                        config.flight_s.unwrap_or_default()
+                    ),
+                });
+            }
             Waited::Exited => {
                 if let Some(failed) = first_failure(procs) {
                     return Ok(failed);
@@ -236,9 +270,9 @@ fn first_failure(procs: &[Proc]) -> Option<Verdict> {
             return None;
         }
         let code = match (p.name(), exit.code()) {
-            // Its verdict codes (3-8) are the flight's; anything else (a panic's 101) is a
-            // failure like any process's.
-            ("monitor", Some(c @ 3..=8)) => c as u8,
+            // Its verdict codes are the flight's; anything else (a panic's 101) is a failure
+            // like any process's.
+            ("monitor", Some(c)) => Corruption::from_exit_code(c).map_or(1, Corruption::exit_code),
             _ => 1,
         };
         Some(Verdict::Failed {
@@ -269,16 +303,44 @@ fn check(path: &Path, name: &'static str, args: &[String]) -> Result<(), LaunchE
     }
 }
 
-/// Creates `dir` and proves it writable before anything flies.
+/// Creates `dir` and proves it writable before anything flies; a directory holding an earlier
+/// flight is refused (its summary would be taken for this one's).
 fn prepare_out_dir(dir: &Path) -> Result<(), LaunchError> {
     let unwritable = |source| LaunchError::Unwritable {
         path: dir.to_path_buf(),
         source,
     };
+    if let Some(file) = FLIGHT_FILES.into_iter().find(|f| dir.join(f).exists()) {
+        return Err(LaunchError::OutUsed {
+            path: dir.to_path_buf(),
+            file,
+        });
+    }
     std::fs::create_dir_all(dir).map_err(unwritable)?;
     let probe = dir.join(".write-test");
     File::create(&probe).map_err(unwritable)?;
     std::fs::remove_file(&probe).map_err(unwritable)
+}
+
+/// What a flight leaves in its directory.
+const FLIGHT_FILES: [&str; 4] = ["summary.json", "flight.mcap", "samples.csv", "plant.log"];
+
+/// A new directory `runs/<stamp>` (or `<stamp>-2`, `-3`, ... when a launch in the same second
+/// took it), created here so that two launches never share one.
+pub fn fresh_run_dir(runs: &Path, stamp: &str) -> std::io::Result<PathBuf> {
+    std::fs::create_dir_all(runs)?;
+    for n in 1u32.. {
+        let dir = match n {
+            1 => runs.join(stamp),
+            _ => runs.join(format!("{stamp}-{n}")),
+        };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    unreachable!("a free name among 2^32")
 }
 
 fn link_latest(dir: &Path, target: &Path) {

@@ -5,7 +5,8 @@ use std::process::ExitCode;
 
 use bus::{DEFAULT_DOMAIN, Domain};
 use clap::{Args, Parser, Subcommand};
-use quadloop::{LaunchConfig, Verdict, launch};
+use quadloop::{LaunchConfig, Verdict, fresh_run_dir, launch};
+use scenario::Scenario;
 use supervisor::Stop;
 
 #[derive(Parser)]
@@ -115,6 +116,10 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("launch: {e}");
+            if config.latest_link_in.is_some() {
+                // The default directory made for a flight that never started (only if empty).
+                let _ = std::fs::remove_dir(&config.out_dir);
+            }
             ExitCode::from(e.exit_code())
         }
     }
@@ -141,9 +146,20 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         Some(out) => (out, None),
         None => {
             let stamp = chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string();
-            (a.runs.join(stamp), Some(a.runs.clone()))
+            let dir = fresh_run_dir(&a.runs, &stamp)
+                .map_err(|e| format!("--runs {}: {e}", a.runs.display()))?;
+            (dir, Some(a.runs.clone()))
         }
     };
+    // The flight's length bounds how long the plant may take; a scenario or duration the
+    // plant will refuse leaves it unbounded here (the plant's check names the field).
+    let flight_s = Scenario::load(&a.scenario)
+        .ok()
+        .and_then(|s| match &a.duration {
+            Some(d) => d.parse().ok().and_then(|d| s.with_duration(d).ok()),
+            None => Some(s),
+        });
+    let flight_s = flight_s.map(|s| s.duration_s);
     let description = format!(
         "{} on {}, wait {}{}",
         a.controller,
@@ -205,6 +221,7 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         bin_dir,
         out_dir,
         latest_link_in,
+        flight_s,
         plant_args: plant,
         controller_args: controller,
         monitor_args: monitor,

@@ -160,7 +160,101 @@ fn g_inverse_times(eta: f64, eps: &Vector3<f64>, x: &Vector3<f64>) -> Vector3<f6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{ControllerKind, Gains, ReferencePoint};
     use nalgebra::Quaternion;
+    use plant::State;
+
+    fn gains() -> AstsmcGains {
+        let Gains::Astsmc(mut g) = Gains::load(ControllerKind::Astsmc, None).unwrap() else {
+            unreachable!("ASTSMC defaults")
+        };
+        // A value of its own per channel, and no adaptation, so that each stays put.
+        g.position.alpha = [1.1, 1.2, 1.3];
+        g.position.beta = [0.11, 0.12, 0.13];
+        g.attitude.alpha = [2.1, 2.2, 2.3];
+        g.attitude.beta = [0.21, 0.22, 0.23];
+        g.adaptation.omega = 0.0;
+        g.adaptation.eta = 0.0;
+        g
+    }
+
+    fn hover() -> State {
+        let v = VehicleParams::PAPER;
+        let at_rest = scenario::InitialState {
+            position_m: [0.0; 3],
+            velocity_m_s: [0.0; 3],
+            yaw_rad: 0.0,
+        };
+        State::from_initial(&at_rest, v.hover_rotor_speed_rad_s())
+    }
+
+    fn towards(position_m: [f64; 3]) -> ReferencePoint {
+        ReferencePoint {
+            position_m: position_m.into(),
+            velocity_m_s: Vector3::zeros(),
+            acceleration_m_s2: Vector3::zeros(),
+            jerk_m_s3: Vector3::zeros(),
+            yaw_rad: 0.0,
+        }
+    }
+
+    fn update(c: &mut Astsmc, s: &State, r: &ReferencePoint) -> ControlOutput {
+        c.update(&ControlInput {
+            t_s: 0.0,
+            dt_s: 0.002,
+            state: s,
+            reference: r,
+        })
+    }
+
+    #[test]
+    fn telemetry_gives_each_channel_its_own_gains_and_the_gains_are_the_given_ones() {
+        let mut c = Astsmc::new(gains(), &VehicleParams::PAPER);
+        assert_eq!(c.gains(), &gains());
+        let t = update(&mut c, &hover(), &towards([0.1, -0.2, 0.3]))
+            .telemetry
+            .unwrap();
+        let close = |a: [f64; 6], b: [f64; 6]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-15);
+        assert!(
+            close(t.alpha, [1.1, 1.2, 1.3, 2.1, 2.2, 2.3]),
+            "{:?}",
+            t.alpha
+        );
+        // β = 2 ε α with ε = β(0) / 2α(0): β(0) again, up to rounding.
+        assert!(
+            close(t.beta, [0.11, 0.12, 0.13, 0.21, 0.22, 0.23]),
+            "{:?}",
+            t.beta
+        );
+    }
+
+    #[test]
+    fn saturated_periods_are_counted_and_reset_forgets_the_flight() {
+        let v = VehicleParams::PAPER;
+        let (s, near, far) = (
+            hover(),
+            towards([0.01, 0.0, 0.0]),
+            towards([0.0, 0.0, 500.0]),
+        );
+        let mut c = Astsmc::new(gains(), &v);
+        for _ in 0..3 {
+            update(&mut c, &s, &near);
+        }
+        assert_eq!(c.saturated_periods(), 0, "a 1 cm step is feasible");
+        // 500 m above: the thrust asked for is beyond the rotors'.
+        for _ in 0..7 {
+            update(&mut c, &s, &far);
+        }
+        assert_eq!(c.saturated_periods(), 7);
+        // After a reset it answers as a fresh controller does.
+        for _ in 0..50 {
+            update(&mut c, &s, &near);
+        }
+        c.reset();
+        assert_eq!(c.saturated_periods(), 0);
+        let fresh = update(&mut Astsmc::new(gains(), &v), &s, &near);
+        assert_eq!(update(&mut c, &s, &near).wrench, fresh.wrench);
+    }
 
     #[test]
     fn g_inverse_inverts_g() {

@@ -76,3 +76,35 @@ impl NominalModel {
             .component_div(j)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scenario::TranslationalDrag;
+
+    #[test]
+    fn drag_is_linear_or_quadratic_in_the_speed_and_the_force_carries_the_weight() {
+        let mut v = VehicleParams {
+            mass_kg: 1.5,
+            ..VehicleParams::PAPER
+        };
+        v.drag = TranslationalDrag {
+            model: DragModel::Quadratic,
+            coefficients: [0.1, 0.2, 0.3],
+        };
+        let m = NominalModel::new(&v);
+        let vel = Vector3::new(3.0, 0.0, -4.0);
+        // |v| = 5: C v |v|.
+        assert!((m.drag_force(&vel) - Vector3::new(1.5, 0.0, -6.0)).amax() < 1e-15);
+        let a = Vector3::new(1.0, 2.0, 0.5);
+        let f = m.force_for(&a, &vel);
+        let expected = Vector3::new(1.5 + 1.5, 3.0, 1.5 * (0.5 + 9.81) - 6.0);
+        assert!((f - expected).amax() < 1e-12, "{f}");
+        v.drag.model = DragModel::Linear;
+        let linear = NominalModel::new(&v).drag_force(&vel);
+        assert!(
+            (linear - Vector3::new(0.3, 0.0, -1.2)).amax() < 1e-15,
+            "{linear}"
+        );
+    }
+}

@@ -292,6 +292,36 @@ mod tests {
     }
 
     #[test]
+    fn on_the_surface_the_integral_holds() {
+        // sign(0) = 0: at σ = 0 the law gives v and leaves v where it is.
+        assert_eq!([sign(-0.5), sign(0.0), sign(2.0)], [-1.0, 0.0, 1.0]);
+        let mut st = AdaptiveSuperTwisting::new(1.0, 0.5, AdaptationLaw::PAPER);
+        st.update(1.0, 0.01);
+        let v = st.integral();
+        assert!(v < 0.0);
+        assert_eq!(st.update(0.0, 0.01), v);
+        assert_eq!(st.integral(), v);
+    }
+
+    #[test]
+    fn the_adaptation_rate_is_omega_root_half_gamma_signed_by_the_band() {
+        let law = AdaptationLaw {
+            omega: 0.3,
+            gamma: 8.0,
+            ..AdaptationLaw::PAPER
+        };
+        let above = 2.0 * law.alpha_min;
+        // ω √(γ/2) = 0.3 · 2 outside the band |σ| > μ, its negative inside, 0 on its edge.
+        assert!((law.alpha_rate(above, law.mu + 0.5) - 0.6).abs() < 1e-15);
+        assert!((law.alpha_rate(above, -law.mu - 0.5) - 0.6).abs() < 1e-15);
+        assert!((law.alpha_rate(above, 0.5 * law.mu) + 0.6).abs() < 1e-15);
+        assert_eq!(law.alpha_rate(above, law.mu), 0.0);
+        // At the floor itself (and below) α is pushed up at η, whatever σ.
+        assert_eq!(law.alpha_rate(law.alpha_min, 10.0), law.eta);
+        assert_eq!(law.alpha_rate(0.5 * law.alpha_min, 0.0), law.eta);
+    }
+
+    #[test]
     fn alpha_is_pushed_back_above_its_floor() {
         let mut st = AdaptiveSuperTwisting::new(0.0, 0.0, AdaptationLaw::PAPER);
         st.update(0.0, 1.0);

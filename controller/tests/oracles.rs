@@ -180,11 +180,16 @@ fn consistent_rotor_speeds<C: Controller + Clone>(
 /// command: `(σ(t + H) - σ(t - H)) / 2H`, the plant stepped forward and backward by `H` from the
 /// period's state (the reference moves with time; the attitude setpoint is held, as the law
 /// assumes). Compared with the textbook `u_st`.
-fn fly_astsmc(gains: AstsmcGains, initial: State, seconds: f64) -> SigmaDotRun {
-    let mixer = Mixer::new(&VEHICLE);
+fn fly_astsmc(
+    vehicle: &VehicleParams,
+    gains: AstsmcGains,
+    initial: State,
+    seconds: f64,
+) -> SigmaDotRun {
+    let mixer = Mixer::new(vehicle);
     let trajectory = helix();
-    let mut controller = Astsmc::new(gains, &VEHICLE);
-    let mut plant = Plant::new(&VEHICLE, Disturbance::None, 1, initial);
+    let mut controller = Astsmc::new(gains, vehicle);
+    let mut plant = Plant::new(vehicle, Disturbance::None, 1, initial);
     let mut st: Vec<TextbookSuperTwisting> = (0..6)
         .map(|i| {
             let s = if i < 3 {
@@ -237,7 +242,7 @@ fn fly_astsmc(gains: AstsmcGains, initial: State, seconds: f64) -> SigmaDotRun {
         // actual body z axis, which the attitude loop brings to the setpoint. So on the
         // nominal model σ̇ = u_st + c (F - U1 R(q) e3) / m for the position surfaces.
         let thrust_error = (attitude::thrust_axis(&sp) - attitude::thrust_axis(&state.attitude))
-            * (out.wrench.thrust_n / VEHICLE.mass_kg);
+            * (out.wrench.thrust_n / vehicle.mass_kg);
         let tilt = attitude::thrust_axis(&sp).z.acos();
         assert!(
             tilt < gains.limits.max_tilt_deg.to_radians() - 1e-3,
@@ -261,16 +266,16 @@ fn fly_astsmc(gains: AstsmcGains, initial: State, seconds: f64) -> SigmaDotRun {
         }
 
         // How much the feed-forward terms weigh in σ̇ here.
-        let drag = Vector3::from(VEHICLE.drag.coefficients).component_mul(&state.velocity_m_s);
+        let drag = Vector3::from(vehicle.drag.coefficients).component_mul(&state.velocity_m_s);
         run.drag_in_sigma_dot = run
             .drag_in_sigma_dot
-            .max(gains.position.c[0] * drag.amax() / VEHICLE.mass_kg);
+            .max(gains.position.c[0] * drag.amax() / vehicle.mass_kg);
         let o = state.rotor_speed_rad_s;
         let w = state.body_rate_rad_s;
         let gyro =
-            Vector3::new(w.y, -w.x, 0.0) * (VEHICLE.rotor_inertia_kg_m2 * (-o.x + o.y - o.z + o.w));
+            Vector3::new(w.y, -w.x, 0.0) * (vehicle.rotor_inertia_kg_m2 * (-o.x + o.y - o.z + o.w));
         let qe = attitude::error(&state.attitude, &sp);
-        let w_dot = gyro.component_div(&Vector3::from(VEHICLE.inertia_kg_m2));
+        let w_dot = gyro.component_div(&Vector3::from(vehicle.inertia_kg_m2));
         let eps_ddot = 0.5 * (w_dot * qe.w + qe.imag().cross(&w_dot));
         run.gyroscopic_in_sigma_dot = run
             .gyroscopic_in_sigma_dot
@@ -289,23 +294,43 @@ fn fly_astsmc(gains: AstsmcGains, initial: State, seconds: f64) -> SigmaDotRun {
 /// Off the reference, tilted, turning on every axis, with a yaw error: every term of both laws
 /// matters (drag at 1.4 m/s; `ω × Jω`, `Ġ ω` and the rotors' gyroscopic moment at rad/s rates
 /// with unequal rotor speeds for the yaw torque), and the motors do not saturate.
-fn perturbed_start() -> State {
+fn perturbed_start(vehicle: &VehicleParams) -> State {
     let r = helix().sample(0.0);
     State {
         position_m: r.position_m + Vector3::new(0.15, -0.1, 0.1),
         velocity_m_s: r.velocity_m_s + Vector3::new(-0.3, 0.2, 0.1),
         attitude: from_euler(&Vector3::new(0.02, -0.02, 0.003)),
         body_rate_rad_s: Vector3::new(0.3, -0.3, 0.0),
-        rotor_speed_rad_s: Vector4::repeat(VEHICLE.hover_rotor_speed_rad_s()),
+        rotor_speed_rad_s: Vector4::repeat(vehicle.hover_rotor_speed_rad_s()),
     }
+}
+
+/// Another vehicle, with quadratic drag, and surfaces with `c ≠ 1`: with the paper's 1 kg, unit
+/// `c` and linear drag, a law that multiplies where it should divide (by the mass, by `c`, by
+/// `|v|`) gives the same command.
+fn heavy_quadratic() -> (VehicleParams, AstsmcGains) {
+    let vehicle = VehicleParams {
+        mass_kg: 1.4,
+        inertia_kg_m2: [9.5e-3, 7.2e-3, 16.0e-3],
+        drag: scenario::TranslationalDrag {
+            model: scenario::DragModel::Quadratic,
+            coefficients: [0.2, 0.25, 0.3],
+        },
+        ..VEHICLE
+    };
+    let mut gains = astsmc_gains();
+    gains.position.c = [1.25, 0.8, 1.1];
+    gains.attitude.c = [1.2, 0.85, 1.1];
+    (vehicle, gains)
 }
 
 /// `σ̇` measured against `u_st`: the error of the central difference is `H²/6 |σ'''|` (the RK4
 /// steps of ±H add `O(H⁵)` per step, nothing at this size), plus the rounding of `σ`, about
 /// `1e-16 |σ| / H`. With `|σ'''|` up to ~1e2-1e3 on the attitude surfaces (λ/c = 30 s⁻¹ and a
 /// super-twisting term of up to ~30 s⁻¹) this is ~1e-8; measured (`--nocapture` prints it)
-/// ≤ 7.0e-9 in position and ≤ 2.8e-8 in attitude with the super-twisting term, ≤ 2.7e-9
-/// without. The bound is 3.5 times the largest.
+/// ≤ 7.0e-9 in position and ≤ 2.8e-8 in attitude with the super-twisting term (≤ 1.0e-8 and
+/// ≤ 3.0e-8 on the heavier vehicle with quadratic drag and `c ≠ 1`), ≤ 2.7e-9 without. The
+/// bound is 3.3 times the largest.
 const SIGMA_DOT_TOLERANCE: f64 = 1e-7;
 
 /// **ASTSMC, σ̇ = u_st** on the nominal model (position x, y, z and attitude q1, q2, q3).
@@ -316,10 +341,18 @@ const SIGMA_DOT_TOLERANCE: f64 = 1e-7;
 /// in `NominalModel::torque_for`) dropped.
 #[test]
 fn astsmc_sigma_dot_equals_the_super_twisting_term_on_the_nominal_model() {
-    let gains = astsmc_gains();
-    let run = fly_astsmc(gains, perturbed_start(), 2.0);
+    let (heavy, heavy_gains) = heavy_quadratic();
+    for (vehicle, gains) in [(VEHICLE, astsmc_gains()), (heavy, heavy_gains)] {
+        check_sigma_dot_equals_u_st(&vehicle, gains);
+    }
+}
+
+fn check_sigma_dot_equals_u_st(vehicle: &VehicleParams, gains: AstsmcGains) {
+    let run = fly_astsmc(vehicle, gains, perturbed_start(vehicle), 2.0);
     eprintln!(
-        "ASTSMC σ̇ - u_st, worst per surface over {} periods: {}",
+        "ASTSMC σ̇ - u_st ({} kg, {:?} drag), worst per surface over {} periods: {}",
+        vehicle.mass_kg,
+        vehicle.drag.model,
         run.steps,
         fmt6(&run.worst)
     );
@@ -368,7 +401,7 @@ fn astsmc_equivalent_control_alone_holds_sigma_still() {
         eta: 0.0,
         ..gains.adaptation
     };
-    let run = fly_astsmc(gains, perturbed_start(), 2.0);
+    let run = fly_astsmc(&VEHICLE, gains, perturbed_start(&VEHICLE), 2.0);
     eprintln!(
         "ASTSMC without super-twisting, worst |σ̇| per surface: {}",
         fmt6(&run.worst)
@@ -636,16 +669,81 @@ fn pid_position_step_follows_the_designed_closed_loop() {
     };
     assert!(closed_form(0.0).abs() < 1e-15, "y(0) = 0");
 
-    // 0.5 m on every axis keeps the tilt (24°) below the 45° limit.
-    let step = Vector3::new(0.5, -0.5, 0.5);
-    let reference = Trajectory::new(ReferenceSpec::Step {
-        from_m: [0.0; 3],
-        to_m: step.into(),
-        at_s: 0.0,
-        yaw_rad: 0.0,
+    // The paper's 1 kg vehicle and a heavier one: the loop is designed in accelerations, so
+    // the response is the same once the mass is compensated. 0.5 m on every axis keeps the tilt
+    // (24°) below the 45° limit; the heavier vehicle, with less torque to spare, saturates its
+    // rotors on that step (the integral then holds, off the linear design) and flies 0.1 m.
+    let heavy = VehicleParams {
+        mass_kg: 1.7,
+        ..VEHICLE
+    };
+    for (vehicle, size_m) in [(VEHICLE, 0.5), (heavy, 0.1)] {
+        let step = Vector3::new(size_m, -size_m, size_m);
+        let reference = Trajectory::new(ReferenceSpec::Step {
+            from_m: [0.0; 3],
+            to_m: step.into(),
+            at_s: 0.0,
+            yaw_rad: 0.0,
+        });
+        let mut controller = Pid::new(gains.clone(), &vehicle);
+        let mut state = State::from_initial(
+            &scenario::InitialState {
+                position_m: [0.0; 3],
+                velocity_m_s: [0.0; 3],
+                yaw_rad: 0.0,
+            },
+            vehicle.hover_rotor_speed_rad_s(),
+        );
+        let g = Vector3::new(0.0, 0.0, vehicle.gravity_m_s2);
+        let mut worst = 0.0_f64;
+        for k in 0..5000 {
+            let t = k as f64 * DT;
+            for i in 0..3 {
+                let y = state.position_m[i] / step[i];
+                worst = worst.max((y - closed_form(t)).abs());
+            }
+            let r = reference.sample(t);
+            let out = controller.update(&input(t, &state, &r));
+            let force = attitude::thrust_axis(&out.attitude_setpoint) * out.wrench.thrust_n;
+            // The point mass under a held force: exact.
+            let acc = force / vehicle.mass_kg - g;
+            state.position_m += state.velocity_m_s * DT + acc * (0.5 * DT * DT);
+            state.velocity_m_s += acc * DT;
+        }
+        eprintln!(
+            "PID position step, {} kg: worst deviation from the closed form {worst:.2e} of the step",
+            vehicle.mass_kg
+        );
+        assert!(worst < 0.01, "{worst}");
+        assert!(worst < 3e-3, "{worst}");
+    }
+}
+
+/// The attitude PD alone, on the yaw axis of a rigid body (`J_z ψ̈ = τ_z`, no gyroscopic or
+/// drag term while the body turns about z only): `ψ̈ = kp (ψ_r - ψ) - kd ψ̇` is the designed
+/// closed loop, `s² + 36 s + 400` by default (ζ = 0.9, ωn = 20 rad/s), whose step response is
+/// `1 - e^{-ζωn t} (cos ωd t + ζωn/ωd sin ωd t)`. The quaternion error `2 sin(e/2)` differs from
+/// `e` by `e²/24` (2e-5 for the 0.02 rad step); the 2 ms zero-order hold, at ωn dt = 0.04, moves
+/// the response by 8.2e-3 of the step at most (measured); asserted within the 1 % the design
+/// promises, 1.2 times the measurement. Also checks that `reset`
+/// clears the integral: a PID reset after integrating an error answers like a fresh one.
+#[test]
+fn pid_attitude_step_follows_the_designed_closed_loop_and_reset_clears_the_integral() {
+    let Gains::Pid(gains) = Gains::load(ControllerKind::Pid, None).unwrap() else {
+        unreachable!("the PID's defaults are PID gains")
+    };
+    let (kp, kd) = (gains.attitude.kp[2], gains.attitude.kd[2]);
+    let wn = kp.sqrt();
+    let zeta = kd / (2.0 * wn);
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let closed_form =
+        |t: f64| 1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin());
+    let step_rad = 0.02;
+    let reference = Trajectory::new(ReferenceSpec::Hover {
+        position_m: [0.0; 3],
+        yaw_rad: step_rad,
     });
-    let mut controller = Pid::new(gains, &VEHICLE);
-    let mut state = State::from_initial(
+    let hover = State::from_initial(
         &scenario::InitialState {
             position_m: [0.0; 3],
             velocity_m_s: [0.0; 3],
@@ -653,23 +751,47 @@ fn pid_position_step_follows_the_designed_closed_loop() {
         },
         VEHICLE.hover_rotor_speed_rad_s(),
     );
-    let g = Vector3::new(0.0, 0.0, VEHICLE.gravity_m_s2);
+    let jz = VEHICLE.inertia_kg_m2[2];
+    let mut controller = Pid::new(gains.clone(), &VEHICLE);
+    let mut state = hover;
+    let (mut yaw, mut rate) = (0.0_f64, 0.0_f64);
     let mut worst = 0.0_f64;
-    for k in 0..5000 {
+    for k in 0..1000 {
         let t = k as f64 * DT;
-        for i in 0..3 {
-            let y = state.position_m[i] / step[i];
-            worst = worst.max((y - closed_form(t)).abs());
-        }
+        worst = worst.max((yaw / step_rad - closed_form(t)).abs());
+        state.attitude = attitude::from_yaw(yaw);
+        state.body_rate_rad_s = Vector3::new(0.0, 0.0, rate);
         let r = reference.sample(t);
         let out = controller.update(&input(t, &state, &r));
-        let force = attitude::thrust_axis(&out.attitude_setpoint) * out.wrench.thrust_n;
-        // The point mass under a held force: exact.
-        let acc = force / VEHICLE.mass_kg - g;
-        state.position_m += state.velocity_m_s * DT + acc * (0.5 * DT * DT);
-        state.velocity_m_s += acc * DT;
+        let torque = out.wrench.torque_n_m;
+        assert!(
+            torque.x.abs() < 1e-12 && torque.y.abs() < 1e-12,
+            "{torque:?}"
+        );
+        let acc = torque.z / jz;
+        yaw += rate * DT + 0.5 * acc * DT * DT;
+        rate += acc * DT;
     }
-    eprintln!("PID position step: worst deviation from the closed form {worst:.2e} of the step");
+    eprintln!("PID yaw step: worst deviation from the closed form {worst:.2e} of the step");
     assert!(worst < 0.01, "{worst}");
-    assert!(worst < 3e-3, "{worst}");
+    assert!(
+        (yaw / step_rad - 1.0).abs() < 1e-6,
+        "settles at the step: {yaw}"
+    );
+
+    // reset: integrate a 1 m error for a second, reset, and answer as a fresh controller does.
+    let away = Trajectory::new(ReferenceSpec::Hover {
+        position_m: [1.0, -1.0, 1.0],
+        yaw_rad: 0.0,
+    });
+    let mut used = Pid::new(gains.clone(), &VEHICLE);
+    for k in 0..500 {
+        let t = k as f64 * DT;
+        used.update(&input(t, &hover, &away.sample(t)));
+    }
+    used.reset();
+    let r = away.sample(0.0);
+    let fresh = Pid::new(gains, &VEHICLE).update(&input(0.0, &hover, &r));
+    let again = used.update(&input(0.0, &hover, &r));
+    assert_eq!(again.wrench, fresh.wrench);
 }

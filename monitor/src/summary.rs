@@ -81,7 +81,7 @@ pub struct Summary {
     /// State publish to command publish.
     pub controller_response_ns: Percentiles,
     pub deadline_misses: u64,
-    /// Deadline misses per served period.
+    /// Deadline misses plus missed ticks over every period the plant flew (its own counts).
     pub deadline_miss_rate: f64,
     pub missed_ticks: u64,
     /// Both topics together.

@@ -20,6 +20,10 @@ pub enum Corruption {
     UnexpectedFailsafe,
     /// More deadline misses than `--max-miss-rate` allows.
     MissRate,
+    /// The flight did not run to its end: the plant or the monitor was stopped before it.
+    Incomplete,
+    /// Samples the publishers sent never reached the monitor: the record has holes.
+    SamplesLost,
 }
 
 impl Corruption {
@@ -28,6 +32,25 @@ impl Corruption {
     pub fn exit_code(self) -> u8 {
         3 + self as u8
     }
+
+    /// The kind whose exit code `code` is, if any: how a supervisor tells a verdict from a
+    /// failure.
+    pub fn from_exit_code(code: i32) -> Option<Corruption> {
+        Corruption::ALL
+            .into_iter()
+            .find(|k| i32::from(k.exit_code()) == code)
+    }
+
+    pub const ALL: [Corruption; 8] = [
+        Corruption::ForeignSamples,
+        Corruption::ForeignEndOfRun,
+        Corruption::NonFiniteState,
+        Corruption::LeftEnvelope,
+        Corruption::UnexpectedFailsafe,
+        Corruption::MissRate,
+        Corruption::Incomplete,
+        Corruption::SamplesLost,
+    ];
 }
 
 /// One reason, with what was seen.
@@ -65,7 +88,8 @@ impl Judge {
         }
     }
 
-    /// Judges the miss rate at the end of the flight.
+    /// Judges the miss rate at the end of the flight: periods without a command in time and
+    /// periods the plant could not serve, over all the periods it flew.
     pub fn check_miss_rate(&mut self, rate: f64) {
         if let Some(max) = self.max_miss_rate.filter(|&max| rate > max) {
             self.flag(Corruption::MissRate, || {
@@ -74,6 +98,28 @@ impl Judge {
                     100.0 * rate,
                     100.0 * max
                 )
+            });
+        }
+    }
+
+    /// Judges how the watch ended: only the plant's own END_OF_RUN at the end of its run is a
+    /// whole flight.
+    pub fn check_ending(&mut self, ended_by: &str, sim_time_s: f64) {
+        let why = match ended_by {
+            "end_of_run" => return,
+            "plant_stopped" => "the plant was stopped",
+            _ => "the monitor was stopped",
+        };
+        self.flag(Corruption::Incomplete, || {
+            format!("{why} at t = {sim_time_s:.3} s, before the end of the run")
+        });
+    }
+
+    /// Judges the accounting: any sample lost on the way is a hole in the record.
+    pub fn check_losses(&mut self, state_lost: u64, command_lost: u64) {
+        if state_lost + command_lost > 0 {
+            self.flag(Corruption::SamplesLost, || {
+                format!("{state_lost} states and {command_lost} commands never reached the monitor")
             });
         }
     }
@@ -118,7 +164,35 @@ mod tests {
         );
         assert_eq!(j.reasons()[0].kind.exit_code(), 3);
         assert_eq!(Corruption::MissRate.exit_code(), 8);
+        assert_eq!(Corruption::SamplesLost.exit_code(), 10);
         assert_eq!(verdict_name(&j.reasons()), "corrupted");
         assert_eq!(verdict_name(&[]), "clean");
+    }
+
+    #[test]
+    fn exit_codes_are_distinct_and_map_back() {
+        for k in Corruption::ALL {
+            assert_eq!(Corruption::from_exit_code(k.exit_code().into()), Some(k));
+        }
+        for code in [0, 1, 2, 11, 101, 130] {
+            assert_eq!(Corruption::from_exit_code(code), None);
+        }
+    }
+
+    #[test]
+    fn only_the_plants_end_of_run_and_no_loss_is_whole() {
+        let mut j = Judge::new(true, None);
+        j.check_ending("end_of_run", 10.0);
+        j.check_losses(0, 0);
+        assert!(j.reasons().is_empty());
+        j.check_ending("plant_stopped", 3.25);
+        j.check_losses(0, 2);
+        let r = j.reasons();
+        assert_eq!(r[0].kind, Corruption::Incomplete);
+        assert!(r[0].detail.contains("plant was stopped at t = 3.250 s"));
+        assert_eq!(r[1].kind, Corruption::SamplesLost);
+        let mut j = Judge::new(false, None);
+        j.check_ending("signal", 1.0);
+        assert!(j.reasons()[0].detail.contains("monitor was stopped"));
     }
 }

@@ -232,8 +232,9 @@ fn bad_input_fails_before_anything_flies() {
         nominal.replace("mass_kg = 1.0\ngravity", "mass_kg = -1.0\ngravity"),
     )
     .unwrap();
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 5] = [
         (&["--controller", "lqr"], "--controller"),
+        (&["--foxglove", "127.0.0.1:99999"], "--foxglove"),
         (&["--gains", bad_gains.to_str().unwrap()], "lambda"),
         (
             &["--scenario", bad_scenario.to_str().unwrap()],
@@ -254,4 +255,30 @@ fn bad_input_fails_before_anything_flies() {
         assert!(!out.exists(), "{args:?}: nothing is written for bad input");
         assert_nothing_left(&domain);
     }
+}
+
+#[test]
+fn an_out_directory_holding_an_earlier_flight_is_refused() {
+    // Its summary would be printed as this flight's, and the monitor would write beside it.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("summary.json"), "{}").unwrap();
+    let domain = unique_domain("reusedout");
+    let mut p = Processes::default();
+    let mut c = launch(&["--domain", &domain, "--out", out.to_str().unwrap()]);
+    p.spawn("launch", &mut c);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds an earlier flight"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_dir(&out).unwrap().count(),
+        1,
+        "nothing written"
+    );
+    assert_nothing_left(&domain);
 }

@@ -1,7 +1,7 @@
 //! The verdicts a user judges by, end to end: a frozen plant is a loss of commands to the
 //! vehicle; losses are counted from the reader's gaps and agree with the publisher's own count;
-//! a second publisher on the loop's topics is refused; a flight that leaves the envelope, or
-//! whose failsafe flew unasked, exits non-zero naming why.
+//! a second publisher on the loop's topics is refused; a flight that leaves the envelope, whose
+//! failsafe flew unasked, that lost samples or that was cut short exits non-zero naming why.
 
 use std::path::Path;
 use std::time::Duration;
@@ -126,8 +126,16 @@ fn losses_are_the_readers_gaps_and_agree_with_the_publishers_own_count() {
     std::thread::sleep(Duration::from_secs(5));
     signal(monitor, Signal::CONT);
     let o = p.output("launch", LAUNCH_TIMEOUT);
-    assert!(o.status.success(), "{}", stderr(&o));
+    // The flight log has holes: the launch says so.
+    assert_eq!(o.status.code(), Some(10), "{}", stderr(&o));
     let s = summary(&out);
+    let kinds: Vec<_> = s["reasons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["kind"].clone())
+        .collect();
+    assert_eq!(kinds, ["samples_lost"], "{}", s["reasons"]);
     let state = &s["state"];
     let n = |v: &serde_json::Value| v.as_u64().unwrap();
     let (published, received, lost) = (
@@ -236,4 +244,27 @@ fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
     assert_eq!(s["reasons"][0]["kind"], "left_envelope", "{}", s["reasons"]);
     assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
     assert_eq!(s["verdict"], "corrupted");
+}
+
+#[test]
+fn a_flight_cut_short_from_outside_the_launch_is_incomplete() {
+    // SIGTERM to the plant (as a user's `kill` would send): it ends its run early and says so
+    // in its END_OF_RUN; the monitor, and so the launch, call the flight incomplete.
+    let domain = unique_domain("cutshort");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    launch_until(&mut p, &domain, &out, &["--duration", "10"], 1.0);
+    signal(pid_of("plant", &domain), Signal::TERM);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert_eq!(o.status.code(), Some(9), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["reasons"][0]["kind"], "incomplete", "{}", s["reasons"]);
+    assert_eq!(s["ended_by"], "plant_stopped");
+    let stopped_at = s["sim_time_s"].as_f64().unwrap();
+    assert!(
+        (1.0..9.0).contains(&stopped_at),
+        "stopped at {stopped_at} s"
+    );
+    assert!(stderr(&o).contains("Incomplete"), "{}", stderr(&o));
 }

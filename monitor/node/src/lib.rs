@@ -50,10 +50,10 @@ struct Watch {
     commands: SequenceAccount,
     tracker: Tracker,
     last_state: Option<StateSample>,
-    /// Deadline misses and missed ticks of closed runs.
+    /// Deadline misses, missed ticks and ticks flown of closed runs.
     closed_misses: u64,
     closed_missed_ticks: u64,
-    served_periods: u64,
+    closed_ticks: u64,
     lockstep: bool,
     ended: bool,
     last_command_seq: Option<u64>,
@@ -97,6 +97,19 @@ impl Watch {
             });
             return;
         }
+        if let Some(last) = self
+            .last_state
+            .filter(|l| !new_run && h.seq <= l.header.seq)
+        {
+            // A plant numbers its states from 0 and never goes back within its run.
+            self.judge.flag(Corruption::ForeignSamples, || {
+                format!(
+                    "state {} of run {} after state {}: a second publisher",
+                    h.seq, h.run_id, last.header.seq
+                )
+            });
+            return;
+        }
         if new_run && self.last_state.is_some() && !self.judge.expect_faults {
             self.judge.flag(Corruption::ForeignSamples, || {
                 format!(
@@ -129,6 +142,7 @@ impl Watch {
         if new_run && let Some(last) = self.last_state {
             self.closed_misses += last.header.loop_figures.deadline_misses;
             self.closed_missed_ticks += last.header.loop_figures.missed_ticks;
+            self.closed_ticks += last.header.tick;
             self.states.new_run();
         }
         let lost = self.states.see(h.seq, h.loop_figures.published);
@@ -185,7 +199,6 @@ impl Watch {
             if f.flags & loop_flags::COMMAND_IN_TIME != 0 {
                 self.histograms.latency.record(f.round_trip_ns);
             }
-            self.served_periods += 1;
         }
         if !self.lockstep {
             self.histograms.wake_latency.record(wake_latency_ns(h));
@@ -202,6 +215,17 @@ impl Watch {
     fn on_command(&mut self, c: &CommandSample, recorder: &mut Recorder) {
         let h = &c.header;
         let t = self.last_state.map_or(0.0, |s| s.header.sim_time_s);
+        if let Some(last) = self
+            .last_command_seq
+            .filter(|&last| h.seq <= last && h.seq != 0)
+        {
+            // A restarted controller numbers its commands from 0 again; anything else going
+            // back is a second publisher.
+            self.judge.flag(Corruption::ForeignSamples, || {
+                format!("command {} after command {last}: a second publisher", h.seq)
+            });
+            return;
+        }
         if self.last_command_seq.is_none_or(|last| h.seq <= last) {
             self.commands.new_run();
             self.event(t, EventKind::ControllerRun);
@@ -309,6 +333,14 @@ impl Watch {
         }
     }
 
+    /// Periods without a command in time plus periods the plant could not serve, over every
+    /// period the plants flew (their own counts, not what reached the monitor).
+    fn miss_rate(&self) -> f64 {
+        let (misses, missed) = self.misses();
+        let ticks = self.closed_ticks + self.last_state.map_or(0, |s| s.header.tick);
+        (misses + missed) as f64 / ticks.max(1) as f64
+    }
+
     fn misses(&self) -> (u64, u64) {
         let f = self
             .last_state
@@ -332,9 +364,11 @@ impl Watch {
         let (deadline_misses, missed_ticks) = self.misses();
         let (state, command) = (self.states.counts(), self.commands.counts());
         let h = &self.histograms;
-        let miss_rate = deadline_misses as f64 / self.served_periods.max(1) as f64;
+        let miss_rate = self.miss_rate();
         let mut judge = self.judge.clone();
         judge.check_miss_rate(miss_rate);
+        judge.check_ending(ended_by, last.header.sim_time_s);
+        judge.check_losses(state.lost, command.lost);
         let filled = self.unknown_next.min(self.unknown_command_runs.len());
         if let Some(run) = self.unknown_command_runs[..filled]
             .iter()
@@ -422,7 +456,7 @@ impl Watch {
             us(h.latency.percentiles().max),
             us(h.period_jitter.value_at_quantile(0.99)),
             misses,
-            100.0 * misses as f64 / self.served_periods.max(1) as f64,
+            100.0 * self.miss_rate(),
             missed,
             s.lost,
             c.lost,
@@ -563,4 +597,105 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     let summary = watch.summary(&config.domain, ended_by, &recorded, csv_rows, dropped);
     report::write_all_with(&dir, &summary, &watch.histograms, &recorded.plot_columns)?;
     Ok(Finished { summary, dir })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(run_id: u64, seq: u64, tick: u64) -> StateSample {
+        let mut s = StateSample::default();
+        s.header.run_id = run_id;
+        s.header.seq = seq;
+        s.header.tick = tick;
+        s.header.dt_s = 0.002;
+        s.header.sim_time_s = tick as f64 * 0.002;
+        s.header.loop_figures.published = seq as u32;
+        s.body.attitude = [1.0, 0.0, 0.0, 0.0];
+        s
+    }
+
+    fn kinds(w: &Watch) -> Vec<Corruption> {
+        w.judge.reasons().iter().map(|r| r.kind).collect()
+    }
+
+    #[test]
+    fn a_state_numbered_back_within_its_run_is_a_second_publishers_and_not_counted() {
+        let mut w = Watch::default();
+        for seq in 0..5 {
+            w.on_state(&state(7, seq, seq));
+        }
+        assert!(kinds(&w).is_empty());
+        w.on_state(&state(7, 2, 2));
+        assert_eq!(kinds(&w), [Corruption::ForeignSamples]);
+        assert!(
+            w.judge.reasons()[0]
+                .detail
+                .contains("state 2 of run 7 after state 4")
+        );
+        let c = w.states.counts();
+        assert_eq!(
+            (c.published, c.received, c.lost, w.states.runs()),
+            (5, 5, 0, 1)
+        );
+    }
+
+    #[test]
+    fn a_command_numbered_back_but_not_from_zero_is_a_second_publishers() {
+        let mut w = Watch::default();
+        let mut recorder = Recorder::start(RecordTo {
+            csv: None,
+            mcap: None,
+            metadata: Vec::new(),
+            live: None,
+        })
+        .unwrap();
+        let command = |seq: u64| {
+            let mut c = CommandSample::default();
+            c.header.seq = seq;
+            c.header.published = seq as u32;
+            c
+        };
+        for seq in 0..4 {
+            w.on_command(&command(seq), &mut recorder);
+        }
+        // A restarted controller counts from 0 again: a new run, not a forgery.
+        w.on_command(&command(0), &mut recorder);
+        assert!(!kinds(&w).contains(&Corruption::ForeignSamples));
+        w.on_command(&command(1), &mut recorder);
+        w.on_command(&command(1), &mut recorder);
+        let reasons = w.judge.reasons();
+        let forged = reasons
+            .iter()
+            .find(|r| r.kind == Corruption::ForeignSamples)
+            .expect("flagged");
+        assert!(
+            forged.detail.contains("command 1 after command 1"),
+            "{forged:?}"
+        );
+        assert_eq!(w.commands.runs(), 2);
+    }
+
+    #[test]
+    fn the_miss_rate_counts_missed_ticks_over_the_ticks_the_plants_flew() {
+        let mut w = Watch::default();
+        // A run of 100 ticks with 3 late commands and a 10-tick stall, then a restarted plant
+        // that flew 50 with 2 late: 15 of 150 periods.
+        let mut s = state(1, 0, 0);
+        w.on_state(&s);
+        s = state(1, 1, 100);
+        s.header.loop_figures.deadline_misses = 3;
+        s.header.loop_figures.missed_ticks = 10;
+        w.on_state(&s);
+        s = state(2, 0, 0);
+        w.on_state(&s);
+        s = state(2, 1, 50);
+        s.header.loop_figures.deadline_misses = 2;
+        w.on_state(&s);
+        assert!(
+            (w.miss_rate() - 15.0 / 150.0).abs() < 1e-12,
+            "{}",
+            w.miss_rate()
+        );
+    }
 }

@@ -1,5 +1,6 @@
 //! `monitor`: watches a domain's loop and reports latency, jitter, losses and tracking.
 
+use std::net::ToSocketAddrs;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -39,6 +40,9 @@ struct Cli {
     /// what remains (exit code 1 if anything does), and exit.
     #[arg(long)]
     cleanup: bool,
+    /// Check the arguments and exit (0 if they are good, 2 naming the bad one).
+    #[arg(long)]
+    check: bool,
 }
 
 fn main() -> ExitCode {
@@ -71,6 +75,15 @@ fn main() -> ExitCode {
     {
         eprintln!("monitor: --max-miss-rate must be within 0..=1, got {r}");
         return ExitCode::from(2);
+    }
+    if let Some(addr) = &cli.foxglove
+        && let Err(e) = addr.to_socket_addrs()
+    {
+        eprintln!("monitor: --foxglove {addr}: {e}");
+        return ExitCode::from(2);
+    }
+    if cli.check {
+        return ExitCode::SUCCESS;
     }
     let stop = rt::stop_on_signals();
     let config = MonitorConfig {
