@@ -3,11 +3,8 @@ use std::path::PathBuf;
 /// Everything that stops a benchmark, reported once by `main`.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
-    #[error("{what}: {source}")]
-    Io {
-        what: String,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] rt::IoError),
     #[error(transparent)]
     Bus(#[from] bus::BusError),
     #[error(transparent)]
@@ -46,7 +43,7 @@ pub enum BenchError {
 impl BenchError {
     /// Wraps an I/O error with what was being done.
     pub fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> BenchError {
-        let what = what.into();
-        move |source| BenchError::Io { what, source }
+        let io = rt::IoError::doing(what);
+        move |source| io(source).into()
     }
 }

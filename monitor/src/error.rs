@@ -1,4 +1,4 @@
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use bus::BusError;
 
@@ -6,11 +6,8 @@ use bus::BusError;
 pub enum MonitorError {
     #[error(transparent)]
     Bus(#[from] BusError),
-    #[error("cannot write {}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] rt::IoError),
     #[error(transparent)]
     Plot(#[from] plots::PlotError),
     #[error(transparent)]
@@ -19,8 +16,5 @@ pub enum MonitorError {
 
 /// Maps an I/O error on `path` to a [`MonitorError`].
 pub fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> MonitorError + '_ {
-    move |source| MonitorError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| rt::IoError::cannot_write(path)(source).into()
 }

@@ -131,10 +131,9 @@ impl Recorder {
         self.sender.take();
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(result)) => result,
-            Some(Err(_)) => Err(MonitorError::Io {
-                path: "flight-log thread".into(),
-                source: io::Error::other("the flight-log writer panicked"),
-            }),
+            Some(Err(_)) => Err(io_error(Path::new("flight-log thread"))(io::Error::other(
+                "the flight-log writer panicked",
+            ))),
             None => Ok(Recorded::default()),
         }
     }

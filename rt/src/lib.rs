@@ -15,6 +15,7 @@
 //! - [`cpu_time_ns`]: this process's CPU time, to report CPU use.
 //! - [`stop_on_signals`]: the flag a process's loop polls to end cleanly on SIGINT or SIGTERM.
 //! - [`set_parent_death_signal`] and [`parent_pid`]: a child process that ends with its parent.
+//! - [`IoError`]: an I/O error with what was being done, the `Io` case of the processes' errors.
 //!
 //! The system calls go through `rustix`, which checks their arguments in its types; the one
 //! left on `libc` is `sched_setscheduler`, which `rustix` does not offer.
@@ -32,7 +33,9 @@ use rustix::time::{ClockId, Timespec};
 /// A signal number, as [`set_parent_death_signal`] takes it (`rt::Signal::TERM`, ...).
 pub use rustix::process::Signal;
 
+mod io_error;
 mod spin;
+pub use io_error::IoError;
 pub use spin::{
     LatenessQuantile, PreciseSleeper, SPIN_CAP_NS, realtime, spin_pause, spin_until_ns,
 };

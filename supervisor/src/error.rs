@@ -6,11 +6,8 @@ pub enum SupervisorError {
         name: String,
         source: std::io::Error,
     },
-    #[error("{what}: {source}")]
-    Io {
-        what: String,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] rt::IoError),
     #[error(transparent)]
     Bus(#[from] bus::BusError),
     #[error("{name} {how} before it was on the bus")]
@@ -31,7 +28,7 @@ pub enum SupervisorError {
 
 impl SupervisorError {
     pub fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SupervisorError {
-        let what = what.into();
-        move |source| SupervisorError::Io { what, source }
+        let io = rt::IoError::doing(what);
+        move |source| io(source).into()
     }
 }

@@ -7,11 +7,8 @@ use scenario::ConfigError;
 pub enum TunerError {
     #[error(transparent)]
     Config(#[from] ConfigError),
-    #[error("cannot write {}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] rt::IoError),
     #[error(transparent)]
     Plot(#[from] plots::PlotError),
     #[error(transparent)]
@@ -30,8 +27,8 @@ impl TunerError {
         }
     }
 
-    pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> TunerError {
+    pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> TunerError {
         let path = path.into();
-        move |source| TunerError::Io { path, source }
+        move |source| rt::IoError::cannot_write(&path)(source).into()
     }
 }

@@ -100,12 +100,8 @@ pub(crate) fn write_log(
             ("controller", controller.as_str()),
             ("scenario", e.scenario.name.as_str()),
         ];
-        flightlog::McapLog::write_trace(&mcap, &e.trace, e.scenario.dt_s, &metadata).map_err(
-            |err| TunerError::Io {
-                path: mcap.clone(),
-                source: std::io::Error::other(err),
-            },
-        )?;
+        flightlog::McapLog::write_trace(&mcap, &e.trace, e.scenario.dt_s, &metadata)
+            .map_err(|err| TunerError::io(&mcap)(std::io::Error::other(err)))?;
         written.push(mcap);
     }
     Ok(written)

@@ -201,10 +201,8 @@ fn run(cli: Cli) -> Result<(), TunerError> {
         } => {
             let scenario = Scenario::load(&scenario)?;
             let gains = Gains::load(controller, gains.as_deref())?;
-            let dir = output::run_dir(out.as_deref(), "evaluate").map_err(|e| TunerError::Io {
-                path: "runs".into(),
-                source: e,
-            })?;
+            let dir =
+                output::run_dir(out.as_deref(), "evaluate").map_err(TunerError::io("runs"))?;
             let e = evaluate::evaluate(&scenario, &gains);
             println!("{}: {}", e.label(), report::outcome_text(&e.result));
             print!("{}", report::episode_table(&e.result));
@@ -227,10 +225,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             record,
         } => {
             let gains = Gains::load(ControllerKind::Astsmc, Some(&astsmc_gains))?;
-            let dir = output::run_dir(out.as_deref(), "compare").map_err(|e| TunerError::Io {
-                path: "runs".into(),
-                source: e,
-            })?;
+            let dir = output::run_dir(out.as_deref(), "compare").map_err(TunerError::io("runs"))?;
             let comparison = compare::compare(&gains)?;
             print!("{}", comparison.table());
             if let Some(fit) = comparison.table_vii_fit() {
@@ -317,10 +312,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         }
     });
     let domain = bus::Domain::new(&domain_name).map_err(|e| invalid("--domain", e.to_string()))?;
-    let dir = output::run_dir(args.out.as_deref(), "pso").map_err(|e| TunerError::Io {
-        path: "runs".into(),
-        source: e,
-    })?;
+    let dir = output::run_dir(args.out.as_deref(), "pso").map_err(TunerError::io("runs"))?;
     let paper = Gains::load(fitness::TUNED, Some("paper"))?;
     let sizes = if args.sweep.is_empty() {
         vec![args.particles]
@@ -393,10 +385,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         } else {
             dir.clone()
         };
-        std::fs::create_dir_all(&run_dir).map_err(|e| TunerError::Io {
-            path: run_dir.clone(),
-            source: e,
-        })?;
+        std::fs::create_dir_all(&run_dir).map_err(TunerError::io(&run_dir))?;
         tune::write(&run_dir, &problem, &tuning)?;
         print!("{}", tune::gains_table(&problem, &tuning, &paper));
         runs.push(tuning);
@@ -417,10 +406,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         let table = tune::sweep_table(args.target, &runs);
         println!("\n{table}");
         let md = dir.join("sweep.md");
-        std::fs::write(&md, &table).map_err(|e| TunerError::Io {
-            path: md.clone(),
-            source: e,
-        })?;
+        std::fs::write(&md, &table).map_err(TunerError::io(&md))?;
         let curves: Vec<_> = runs
             .iter()
             .map(|t| (format!("{} particles", t.config.particles), &t.result))
@@ -468,10 +454,7 @@ fn robust(args: RobustArgs) -> Result<(), TunerError> {
         held_out: args.held_out,
         draw_seed: args.draw_seed,
     };
-    let dir = output::run_dir(args.out.as_deref(), "robust").map_err(|e| TunerError::Io {
-        path: "runs".into(),
-        source: e,
-    })?;
+    let dir = output::run_dir(args.out.as_deref(), "robust").map_err(TunerError::io("runs"))?;
     let study = tuner::robust::study(&config, &fitness::astsmc(&base).expect("ASTSMC gains"))?;
     print!("{}", study.table());
     study.write(&dir)?;
