@@ -70,29 +70,11 @@ fn configure(cli: &Cli) -> Result<BridgeConfig, bridge::BridgeError> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let config = match configure(&cli) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("quadloop-bridge: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    if cli.check {
-        return ExitCode::SUCCESS;
-    }
-    let stop = rt::stop_on_signals();
-    let (_rt, warnings) = cli.rt.options().apply();
-    for warning in warnings {
-        eprintln!("quadloop-bridge: warning: {warning}");
-    }
-    match bridge::run(&config, &stop) {
-        Ok(report) => {
-            eprintln!("quadloop-bridge: {report}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("quadloop-bridge: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    rt::loop_process_main(
+        "quadloop-bridge",
+        configure(&cli),
+        cli.check,
+        |_| cli.rt.options(),
+        |config, stop| bridge::run(config, stop).map(|report| report.to_string()),
+    )
 }

@@ -731,6 +731,42 @@ pub fn enter_loop(
     (guard, stop)
 }
 
+/// The `main` of a loop process once its command line is parsed. `config` is what the
+/// arguments' checks made of them: an error is a usage error (exit code 2). `check` (`--check`)
+/// ends the process there, with success. Otherwise [`enter_loop`] with the options `options`
+/// picks for the configuration, then `run` the loop: its summary line, or its error (exit code
+/// 1), goes to stderr as `name: ...`, with the settings still held.
+pub fn loop_process_main<C, E: std::fmt::Display>(
+    name: &str,
+    config: Result<C, impl std::fmt::Display>,
+    check: bool,
+    options: impl FnOnce(&C) -> RtOptions,
+    run: impl FnOnce(&C, &std::sync::Arc<std::sync::atomic::AtomicBool>) -> Result<String, E>,
+) -> std::process::ExitCode {
+    use std::process::ExitCode;
+    let config = match config {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if check {
+        return ExitCode::SUCCESS;
+    }
+    let (_guard, stop) = enter_loop(name, &options(&config));
+    match run(&config, &stop) {
+        Ok(summary) => {
+            eprintln!("{name}: {summary}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 /// A flag set by SIGINT or SIGTERM: a process's loops poll it and end through their own
 /// teardown (leaving the bus, writing their files) instead of dying mid-period.
 pub fn stop_on_signals() -> std::sync::Arc<std::sync::atomic::AtomicBool> {

@@ -53,32 +53,22 @@ fn configure(cli: &Cli) -> Result<ControllerConfig, String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let config = match configure(&cli) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("controller: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    if cli.check {
-        return ExitCode::SUCCESS;
-    }
-    let (_rt, stop) = rt::enter_loop("controller", &cli.rt.options());
-    match node::run(&config, &stop) {
-        Ok(r) => {
-            eprintln!(
-                "controller: {} commands over {} run(s), {} allocations in the loop, peak RSS {:.1} MB{}",
-                r.commands,
-                r.runs,
-                r.loop_allocations,
-                rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
-                if r.ended { "" } else { " (stopped by signal)" }
-            );
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("controller: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    rt::loop_process_main(
+        "controller",
+        configure(&cli),
+        cli.check,
+        |_| cli.rt.options(),
+        |config, stop| {
+            node::run(config, stop).map(|r| {
+                format!(
+                    "{} commands over {} run(s), {} allocations in the loop, peak RSS {:.1} MB{}",
+                    r.commands,
+                    r.runs,
+                    r.loop_allocations,
+                    rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
+                    if r.ended { "" } else { " (stopped by signal)" }
+                )
+            })
+        },
+    )
 }

@@ -65,53 +65,46 @@ struct Cli {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let config = match configure(&cli) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("plant: {e}");
-            return ExitCode::from(2);
+    rt::loop_process_main(
+        "plant",
+        configure(&cli),
+        cli.check,
+        |config| {
+            let mut options = cli.rt.options();
+            // Lockstep has no deadlines, and SCHED_FIFO spinning would starve its observers (the
+            // monitor, the tuner) of the CPUs: unless a priority is given, it runs on SCHED_OTHER.
+            if config.lockstep && options.scheduling == rt::Scheduling::Auto {
+                options.scheduling = rt::Scheduling::Other;
+            }
+            options
+        },
+        |config, stop| node::run(config, stop).map(|r| summary(config, &r)),
+    )
+}
+
+/// The plant's last line: what it flew and how the loop kept time.
+fn summary(config: &PlantConfig, r: &node::PlantReport) -> String {
+    format!(
+        "{}{} ticks, {} states published, {} deadline misses, {} missed ticks, {} stalls (longest {:.1} ms, flown by the watchdog), {} allocations in the loop, peak RSS {:.1} MB{}",
+        if config.serve {
+            format!("{} episodes, ", r.episodes)
+        } else {
+            String::new()
+        },
+        r.ticks,
+        r.published,
+        r.deadline_misses,
+        r.missed_ticks,
+        r.stalls,
+        r.longest_stall_ns as f64 / 1e6,
+        r.loop_allocations,
+        rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
+        if r.stopped_early {
+            " (stopped by signal)"
+        } else {
+            ""
         }
-    };
-    if cli.check {
-        return ExitCode::SUCCESS;
-    }
-    let mut options = cli.rt.options();
-    // Lockstep has no deadlines, and SCHED_FIFO spinning would starve its observers (the
-    // monitor, the tuner) of the CPUs: unless a priority is given, it runs on SCHED_OTHER.
-    if config.lockstep && options.scheduling == rt::Scheduling::Auto {
-        options.scheduling = rt::Scheduling::Other;
-    }
-    let (_rt, stop) = rt::enter_loop("plant", &options);
-    match node::run(&config, &stop) {
-        Ok(r) => {
-            eprintln!(
-                "plant: {}{} ticks, {} states published, {} deadline misses, {} missed ticks, {} stalls (longest {:.1} ms, flown by the watchdog), {} allocations in the loop, peak RSS {:.1} MB{}",
-                if config.serve {
-                    format!("{} episodes, ", r.episodes)
-                } else {
-                    String::new()
-                },
-                r.ticks,
-                r.published,
-                r.deadline_misses,
-                r.missed_ticks,
-                r.stalls,
-                r.longest_stall_ns as f64 / 1e6,
-                r.loop_allocations,
-                rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
-                if r.stopped_early {
-                    " (stopped by signal)"
-                } else {
-                    ""
-                }
-            );
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("plant: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    )
 }
 
 fn configure(cli: &Cli) -> Result<PlantConfig, String> {
