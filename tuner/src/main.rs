@@ -105,13 +105,8 @@ struct PsoArgs {
     /// or a gains TOML file.
     #[arg(long, default_value = "default")]
     gains: String,
-    #[arg(long, default_value_t = 15)]
-    particles: usize,
-    /// Iterations, the evaluation of the initial swarm included (particles x iterations episodes).
-    #[arg(long, default_value_t = 100)]
-    iterations: usize,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    swarm: SwarmArgs,
     /// Weight of the control effort (summed total variation of U1..U4) added to the ITAE.
     #[arg(long, default_value_t = 0.0)]
     effort_weight: f64,
@@ -149,12 +144,8 @@ struct RobustArgs {
     /// attitude or position.
     #[arg(long, default_value = "attitude")]
     target: Target,
-    #[arg(long, default_value_t = 15)]
-    particles: usize,
-    #[arg(long, default_value_t = 100)]
-    iterations: usize,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    swarm: SwarmArgs,
     /// Weight of the control effort added to the ITAE (docs/tuning.md: ITAE alone chatters).
     #[arg(long, default_value_t = 0.001)]
     effort_weight: f64,
@@ -178,6 +169,29 @@ struct RobustArgs {
     /// Output directory [default: runs/<timestamp>-robust/].
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+/// The swarm of `pso` and `robust`: the paper's PSO but for its size, length and seed.
+#[derive(clap::Args)]
+struct SwarmArgs {
+    #[arg(long, default_value_t = 15)]
+    particles: usize,
+    /// Iterations, the evaluation of the initial swarm included (particles x iterations episodes).
+    #[arg(long, default_value_t = 100)]
+    iterations: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl SwarmArgs {
+    /// The paper's PSO with `particles` particles and these iterations and seed.
+    fn config(&self, particles: usize) -> PsoConfig {
+        PsoConfig {
+            particles,
+            iterations: self.iterations,
+            ..PsoConfig::paper(self.seed)
+        }
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -256,7 +270,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             ),
         ));
     }
-    if args.particles == 0 || args.iterations == 0 || args.sweep.contains(&0) {
+    if args.swarm.particles == 0 || args.swarm.iterations == 0 || args.sweep.contains(&0) {
         return Err(invalid(
             "--particles/--iterations/--sweep",
             "must be at least 1".into(),
@@ -279,7 +293,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         Some(count) => ScenarioSet::monte_carlo(
             &absolute(&args.distribution),
             count,
-            args.draw_seed.unwrap_or(args.seed),
+            args.draw_seed.unwrap_or(args.swarm.seed),
             args.aggregate,
         )?,
         None => {
@@ -315,7 +329,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     let dir = output::run_dir(args.out.as_deref(), "pso").map_err(TunerError::io("runs"))?;
     let paper = Gains::load(fitness::TUNED, Some("paper"))?;
     let sizes = if args.sweep.is_empty() {
-        vec![args.particles]
+        vec![args.swarm.particles]
     } else {
         args.sweep.clone()
     };
@@ -324,11 +338,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     let timeout = std::time::Duration::from_secs_f64(args.worker_timeout);
     let mut runs = Vec::new();
     for &particles in &sizes {
-        let config = PsoConfig {
-            particles,
-            iterations: args.iterations,
-            ..PsoConfig::paper(args.seed)
-        };
+        let config = args.swarm.config(particles);
         let label = format!("{} particles", particles);
         let tuning = if args.via == Via::Pipeline {
             let bin_dir = exe.parent().expect("the tuner lives in a directory");
@@ -422,7 +432,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
 }
 
 fn robust(args: RobustArgs) -> Result<(), TunerError> {
-    if args.particles == 0 || args.iterations == 0 {
+    if args.swarm.particles == 0 || args.swarm.iterations == 0 {
         return Err(invalid(
             "--particles/--iterations",
             "must be at least 1".into(),
@@ -439,11 +449,7 @@ fn robust(args: RobustArgs) -> Result<(), TunerError> {
     }
     let base = Gains::load(fitness::TUNED, Some(&args.gains))?;
     let config = tuner::robust::RobustConfig {
-        pso: PsoConfig {
-            particles: args.particles,
-            iterations: args.iterations,
-            ..PsoConfig::paper(args.seed)
-        },
+        pso: args.swarm.config(args.swarm.particles),
         objective: Objective {
             target: args.target,
             effort_weight: args.effort_weight,
