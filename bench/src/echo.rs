@@ -77,7 +77,7 @@ fn serve(
                 wall_ns: rt::now_ns() - wall_start,
             });
         }
-        link.send(&link::answer(&state))?;
+        link.send(&CommandSample::answering(&state))?;
         link.tidy()?;
     }
 }

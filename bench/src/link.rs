@@ -93,16 +93,6 @@ pub fn farewell() -> StateSample {
     s
 }
 
-/// The echo's answer to a ping: what a controller copies from the state it answers.
-pub fn answer(s: &StateSample) -> CommandSample {
-    let mut c = CommandSample::default();
-    c.header.state_seq = s.header.seq;
-    c.header.state_tick = s.header.tick;
-    c.header.state_stamp_ns = s.header.publish_stamp_ns;
-    c.header.run_id = s.header.run_id;
-    c
-}
-
 /// One end of a transport: sends `O`, receives `I`.
 pub trait Link<O, I> {
     fn send(&self, sample: &O) -> Result<(), BenchError>;

@@ -261,6 +261,17 @@ impl StateSample {
 }
 
 impl CommandSample {
+    /// An empty command (zero body, no stamp of its own) answering `state`: its header echoes
+    /// the state as a controller's does, so that the plant and the monitor pair the two.
+    pub fn answering(state: &StateSample) -> CommandSample {
+        let mut c = CommandSample::default();
+        c.header.state_seq = state.header.seq;
+        c.header.state_tick = state.header.tick;
+        c.header.state_stamp_ns = state.header.publish_stamp_ns;
+        c.header.run_id = state.header.run_id;
+        c
+    }
+
     /// The command itself and what it aimed at are finite (telemetry may not be).
     pub fn is_finite(&self) -> bool {
         let b = &self.body;

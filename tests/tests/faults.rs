@@ -266,11 +266,7 @@ fn non_finite_commands_are_missing_ones_and_the_failsafe_takes_over() {
             if s.header.mode == mode::FAILSAFE && failsafe_at.is_none() {
                 failsafe_at = Some(s.header.mode_since_tick as f64 * s.header.dt_s);
             }
-            let mut c = CommandSample::default();
-            c.header.state_seq = s.header.seq;
-            c.header.state_tick = s.header.tick;
-            c.header.state_stamp_ns = s.header.publish_stamp_ns;
-            c.header.run_id = s.header.run_id;
+            let mut c = CommandSample::answering(&s);
             c.header.publish_stamp_ns = rt::now_ns();
             c.body.u = if s.header.sim_time_s < NAN_FROM_S {
                 [hover_n, 0.0, 0.0, 0.0]

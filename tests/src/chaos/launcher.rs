@@ -553,11 +553,7 @@ fn forger(config: &TrialConfig, result: &mut TrialResult) -> io::Result<()> {
             while rt::now_ns() < until {
                 if let Some(s) = states.take()? {
                     // Motors off, for every state: a vehicle flown by these falls.
-                    let mut c = CommandSample::default();
-                    c.header.state_seq = s.header.seq;
-                    c.header.state_tick = s.header.tick;
-                    c.header.state_stamp_ns = s.header.publish_stamp_ns;
-                    c.header.run_id = s.header.run_id;
+                    let mut c = CommandSample::answering(&s);
                     c.header.publish_stamp_ns = rt::now_ns();
                     c.body.reference_position_m = s.body.position_m;
                     c.body.attitude_setpoint = [1.0, 0.0, 0.0, 0.0];
