@@ -38,22 +38,7 @@ pub(super) fn judge(
 
     match config.target {
         Target::Controller => {
-            let entries: Vec<f64> = seen
-                .mode_changes
-                .iter()
-                .filter(|(_, m)| *m == mode::FAILSAFE)
-                .map(|(t, _)| *t)
-                .collect();
-            result.failsafe_after_s = result
-                .fault_at_s
-                .iter()
-                .map(|f| {
-                    entries
-                        .iter()
-                        .find(|&&t| t >= f - PERIOD_S)
-                        .map_or(f64::INFINITY, |t| t - f)
-                })
-                .collect();
+            result.failsafe_after_s = failsafe_after_s(seen, &result.fault_at_s, PERIOD_S);
             let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S;
             result.checks.push(Check {
                 name: "failsafe within timeout + 2 periods",
@@ -97,18 +82,7 @@ pub(super) fn judge(
                     seen.commands_while_plant_gone, config.faults
                 ),
             });
-            let runs = summaries
-                .last()
-                .and_then(|s| s["runs"].as_u64())
-                .unwrap_or(0);
-            let ended = summaries
-                .last()
-                .and_then(|s| s["ended_by"].as_str().map(str::to_string))
-                .unwrap_or_default();
-            let final_error = summaries
-                .last()
-                .and_then(|s| s["final_position_error_m"].as_f64())
-                .unwrap_or(f64::INFINITY);
+            let (runs, ended, final_error) = last_flight(&summaries);
             result.checks.push(Check {
                 name: "the flight restarts cleanly",
                 ok: runs == 1 + u64::from(config.faults)
@@ -208,22 +182,7 @@ fn judge_stall(
     });
     let hold_s = config.delay_s;
     if hold_s > COMMAND_TIMEOUT_S {
-        let entries: Vec<f64> = seen
-            .mode_changes
-            .iter()
-            .filter(|(_, m)| *m == mode::FAILSAFE)
-            .map(|(t, _)| *t)
-            .collect();
-        result.failsafe_after_s = result
-            .fault_at_s
-            .iter()
-            .map(|f| {
-                entries
-                    .iter()
-                    .find(|&&t| t >= f - 2.0 * PERIOD_S)
-                    .map_or(f64::INFINITY, |t| t - f)
-            })
-            .collect();
+        result.failsafe_after_s = failsafe_after_s(seen, &result.fault_at_s, 2.0 * PERIOD_S);
         // The fault time is the runner's estimate from the newest state (5 ms polls), so the
         // bound has the poll interval beside the two periods.
         let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
@@ -245,14 +204,7 @@ fn judge_stall(
         ok: seen.lowest_z_in_failsafe > -0.05,
         detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
     });
-    let last = summaries.last();
-    let runs = last.and_then(|s| s["runs"].as_u64()).unwrap_or(0);
-    let ended = last
-        .and_then(|s| s["ended_by"].as_str().map(str::to_string))
-        .unwrap_or_default();
-    let final_error = last
-        .and_then(|s| s["final_position_error_m"].as_f64())
-        .unwrap_or(f64::INFINITY);
+    let (runs, ended, final_error) = last_flight(summaries);
     result.checks.push(Check {
         name: "one run, ended by the plant, back on the path",
         ok: runs == 1 && ended == "end_of_run" && final_error < 0.05,
@@ -275,6 +227,40 @@ fn judge_stall(
             seen.commands_while_plant_gone, config.faults
         ),
     });
+}
+
+/// From each fault to the first FAILSAFE entry at most `early_s` before it (the fault time is an
+/// estimate), s; infinite where none came.
+fn failsafe_after_s(seen: &Observed, fault_at_s: &[f64], early_s: f64) -> Vec<f64> {
+    let entries: Vec<f64> = seen
+        .mode_changes
+        .iter()
+        .filter(|(_, m)| *m == mode::FAILSAFE)
+        .map(|(t, _)| *t)
+        .collect();
+    fault_at_s
+        .iter()
+        .map(|f| {
+            entries
+                .iter()
+                .find(|&&t| t >= f - early_s)
+                .map_or(f64::INFINITY, |t| t - f)
+        })
+        .collect()
+}
+
+/// The last monitor's runs, what ended its flight and the final position error (m); 0, empty
+/// and infinite where it wrote no summary.
+fn last_flight(summaries: &[serde_json::Value]) -> (u64, String, f64) {
+    let last = summaries.last();
+    let runs = last.and_then(|s| s["runs"].as_u64()).unwrap_or(0);
+    let ended = last
+        .and_then(|s| s["ended_by"].as_str().map(str::to_string))
+        .unwrap_or_default();
+    let final_error = last
+        .and_then(|s| s["final_position_error_m"].as_f64())
+        .unwrap_or(f64::INFINITY);
+    (runs, ended, final_error)
 }
 
 /// Every line but the last complete, parsable and as wide as the header; the number of rows.

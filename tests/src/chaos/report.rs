@@ -62,11 +62,8 @@ pub fn table(results: &[TrialResult]) -> String {
                 rs.iter().map(|r| r.restarts_ok).sum::<u32>(),
                 rs.iter().map(|r| r.restarts).sum::<u32>()
             ),
-            rs.iter()
-                .map(|r| r.leaked_processes.len() + r.leaked_files.len())
-                .sum::<usize>()
-                .to_string(),
-            format!("{}/{}", rs.iter().filter(|r| r.ok).count(), rs.len()),
+            left_behind(&rs),
+            passed(&rs),
         ]);
     }
     let mut out = if results.iter().any(|r| !r.target.is_launch_fault()) {
@@ -85,15 +82,10 @@ pub fn table(results: &[TrialResult]) -> String {
         if !rs.is_empty() {
             let _ = writeln!(
                 out,
-                "\n{}: {}: {}/{}",
+                "\n{}: {}: {}",
                 target.name(),
-                if target.must_be_refused() {
-                    "refused"
-                } else {
-                    "recovered"
-                },
-                rs.iter().filter(|r| r.ok).count(),
-                rs.len()
+                verdict_word(target),
+                passed(&rs)
             );
         }
     }
@@ -149,21 +141,31 @@ fn launch_table(results: &[TrialResult]) -> String {
                 .collect::<Vec<_>>()
                 .join("; "),
             figures.join("; "),
-            rs.iter()
-                .map(|r| r.leaked_processes.len() + r.leaked_files.len())
-                .sum::<usize>()
-                .to_string(),
-            format!(
-                "{} {}/{}",
-                if target.must_be_refused() {
-                    "refused"
-                } else {
-                    "recovered"
-                },
-                rs.iter().filter(|r| r.ok).count(),
-                rs.len()
-            ),
+            left_behind(&rs),
+            format!("{} {}", verdict_word(target), passed(&rs)),
         ]);
     }
     table.markdown()
+}
+
+/// What a trial of `target` must end in: `refused` or `recovered`.
+fn verdict_word(target: Target) -> &'static str {
+    if target.must_be_refused() {
+        "refused"
+    } else {
+        "recovered"
+    }
+}
+
+/// `K/N`: of the trials, how many passed.
+fn passed(rs: &[&TrialResult]) -> String {
+    format!("{}/{}", rs.iter().filter(|r| r.ok).count(), rs.len())
+}
+
+/// The processes and files the trials left behind, all told.
+fn left_behind(rs: &[&TrialResult]) -> String {
+    rs.iter()
+        .map(|r| r.leaked_processes.len() + r.leaked_files.len())
+        .sum::<usize>()
+        .to_string()
 }
