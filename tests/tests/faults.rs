@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use bus::payload::mode;
 use bus::{Bus, CommandSample, Depth, Domain, StateSample};
-use quadloop_tests::chaos::{Fault, Target, TrialConfig, TrialResult, run_trial, table};
+use quadloop_tests::chaos::{Fault, Target, TrialConfig, TrialResult, passing_trial};
 use quadloop_tests::{Processes, binary, unique_domain};
 
 const DELAY_S: f64 = 0.5;
@@ -18,30 +18,15 @@ const COMMAND_TIMEOUT_S: f64 = 0.25;
 
 /// A trial with `faults` faults, the first 2 s into the flight, then one every 1.5 s.
 fn trial(name: &str, target: Target, fault: Fault, faults: u32) -> TrialResult {
-    let domain = unique_domain(name);
-    let dir = tempfile::tempdir().unwrap();
-    let duration_s = 6.0 + 1.5 * f64::from(faults - 1);
-    let config = TrialConfig {
-        target,
+    let label = format!("{} {:?} x{faults}", target.name(), fault);
+    let r = passing_trial(name, target, &label, |one_kill| TrialConfig {
         fault,
         delay_s: DELAY_S,
-        duration_s,
+        duration_s: 6.0 + 1.5 * f64::from(faults - 1),
         faults,
-        first_fault_s: 2.0,
         fault_every_s: 1.0 + DELAY_S,
-        stagger_s: 0.0,
-        domain: domain.to_string(),
-        dir: dir.path().join("trial"),
-    };
-    let r = run_trial(&config).expect("the trial runs");
-    let failed = r.failed_checks();
-    assert!(
-        r.ok,
-        "{} {:?} x{faults}: {failed:#?}\n{}",
-        target.name(),
-        fault,
-        table(std::slice::from_ref(&r))
-    );
+        ..one_kill
+    });
     assert_eq!(
         r.fault_at_s.len(),
         faults as usize,
@@ -82,24 +67,15 @@ fn killed_plant_silences_the_controller_and_the_flight_restarts_cleanly() {
 
 #[test]
 fn frozen_plant_flies_its_stall_on_the_failsafe_reports_it_and_tracks_again() {
-    let domain = unique_domain("stallplant");
-    let dir = tempfile::tempdir().unwrap();
     // A hold of one second, four command timeouts: the failsafe must fly most of it.
-    let config = TrialConfig {
-        target: Target::Plant,
-        fault: Fault::Stop,
-        delay_s: 1.0,
-        duration_s: 6.0,
-        faults: 1,
-        first_fault_s: 2.0,
-        fault_every_s: 2.0,
-        stagger_s: 0.0,
-        domain: domain.to_string(),
-        dir: dir.path().join("trial"),
-    };
-    let r = run_trial(&config).expect("the trial runs");
-    let failed = r.failed_checks();
-    assert!(r.ok, "{failed:#?}\n{}", table(std::slice::from_ref(&r)));
+    let r = passing_trial("stallplant", Target::Plant, "plant Stop x1", |one_kill| {
+        TrialConfig {
+            fault: Fault::Stop,
+            delay_s: 1.0,
+            fault_every_s: 2.0,
+            ..one_kill
+        }
+    });
     let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
     assert!(
         r.failsafe_after_s.len() == 1 && r.failsafe_after_s[0] <= bound,

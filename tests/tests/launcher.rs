@@ -3,35 +3,15 @@
 //! pipeline, a launch beside a neighbour domain, a forger on the loop's topics. One trial each of
 //! `quadloop-chaos`'s launch faults (`quadloop_tests::chaos`), on a domain of its own.
 
-use quadloop_tests::chaos::{Fault, Target, TrialConfig, TrialResult, run_trial, table};
-use quadloop_tests::unique_domain;
+use quadloop_tests::chaos::{Target, TrialConfig, TrialResult, passing_trial};
 
 /// One trial of `target`, the fault 2 s into a flight of `duration_s`.
 fn trial(name: &str, target: Target, duration_s: f64) -> TrialResult {
-    let domain = unique_domain(name);
-    let dir = tempfile::tempdir().unwrap();
-    let config = TrialConfig {
-        target,
-        fault: Fault::Kill,
-        delay_s: 0.0,
+    // Both launches at once (no stagger): the closest race the lock has to decide.
+    passing_trial(name, target, target.name(), |one_kill| TrialConfig {
         duration_s,
-        faults: 1,
-        first_fault_s: 2.0,
-        fault_every_s: 0.0,
-        // Both launches at once: the closest race the lock has to decide.
-        stagger_s: 0.0,
-        domain: domain.to_string(),
-        dir: dir.path().join("trial"),
-    };
-    let r = run_trial(&config).expect("the trial runs");
-    let failed = r.failed_checks();
-    assert!(
-        r.ok,
-        "{}: {failed:#?}\n{}",
-        target.name(),
-        table(std::slice::from_ref(&r))
-    );
-    r
+        ..one_kill
+    })
 }
 
 fn figure(r: &TrialResult, name: &str) -> f64 {

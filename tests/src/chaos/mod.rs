@@ -225,6 +225,40 @@ impl TrialResult {
     }
 }
 
+/// A trial of the fault tests, on a domain of its own named after `test` and with its files in a
+/// temporary directory (both removed when it ends): one SIGKILL of `target` 2 s into a 6 s
+/// flight, unless `settings` changes that. It fails the test unless every check passed, the
+/// message `label`, the failed checks and the trial's table.
+pub fn passing_trial(
+    test: &str,
+    target: Target,
+    label: &str,
+    settings: impl FnOnce(TrialConfig) -> TrialConfig,
+) -> TrialResult {
+    let domain = crate::unique_domain(test);
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let config = settings(TrialConfig {
+        target,
+        fault: Fault::Kill,
+        delay_s: 0.0,
+        duration_s: 6.0,
+        faults: 1,
+        first_fault_s: 2.0,
+        fault_every_s: 0.0,
+        stagger_s: 0.0,
+        domain: domain.to_string(),
+        dir: dir.path().join("trial"),
+    });
+    let r = run_trial(&config).expect("the trial runs");
+    let failed = r.failed_checks();
+    assert!(
+        r.ok,
+        "{label}: {failed:#?}\n{}",
+        table(std::slice::from_ref(&r))
+    );
+    r
+}
+
 /// Runs one trial: a flight (or, for workers, a PSO run) with `config.faults` faults.
 pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
     std::fs::create_dir_all(&config.dir)?;
