@@ -383,6 +383,26 @@ impl FlightFigures {
         }
     }
 
+    /// Waits for the plant (up to `run_bound`), the monitor and the controller of a flight, named
+    /// `{prefix}plant` and so on, each of which must succeed; what they measured.
+    fn finished(
+        p: &mut Processes,
+        prefix: &str,
+        monitor_dir: &Path,
+        run_bound: Duration,
+    ) -> FlightFigures {
+        let mut finished = |name: &str, bound: Duration| {
+            let name = format!("{prefix}{name}");
+            let o = p.output(&name, bound);
+            assert!(o.status.success(), "{name}: {}", stderr(&o));
+            stderr(&o)
+        };
+        let plant_log = finished("plant", run_bound);
+        finished("monitor", BOUND);
+        let controller_log = finished("controller", BOUND);
+        FlightFigures::read(monitor_dir, &plant_log, &controller_log)
+    }
+
     /// Independent counts against the monitor's: the plant's own count of what it published,
     /// the controller's of what it sent; each received or counted lost by sequence gap.
     fn assert_accounted(&self, what: &str) {
@@ -416,6 +436,21 @@ impl FlightFigures {
 
 const TABLE_HEAD: &str = "| loop | plant published | states pub / recv / lost | commands pub / recv / lost | rtt p50 µs | rtt p99 µs | rtt max µs | deadline misses | missed ticks |\n|---|---|---|---|---|---|---|---|---|";
 
+/// A flight's controller side and its link: bridge B, the controller on B (its stderr to
+/// `controller_stderr`) and bridge A, in that order; the pids of bridges A and B.
+fn start_link(p: &mut Processes, hosts: &TwoHosts, controller_stderr: Stdio) -> (u32, u32) {
+    let bridge_b = p.spawn("bridge-b", &mut hosts.bridge(Host::B, "controller"));
+    p.spawn(
+        "controller",
+        hosts
+            .on(Host::B, &binary("controller"))
+            .args(["--domain", hosts.domain(Host::B)])
+            .stderr(controller_stderr),
+    );
+    let bridge_a = p.spawn("bridge-a", &mut hosts.bridge(Host::A, "plant"));
+    (bridge_a, bridge_b)
+}
+
 /// A real-time flight of `duration_s` across the link, and (if `beside`) the same flight on
 /// one host's shared memory at the same time, for comparison under the same load.
 fn fly_across(test: &str, duration_s: f64, beside: bool) -> (FlightFigures, Option<FlightFigures>) {
@@ -424,23 +459,28 @@ fn fly_across(test: &str, duration_s: f64, beside: bool) -> (FlightFigures, Opti
     let dir = tempfile::tempdir().unwrap();
     let duration = format!("{duration_s}");
     let mut p = Processes::default();
-    let bridge_b = p.spawn("bridge-b", &mut hosts.bridge(Host::B, "controller"));
-    p.spawn(
-        "controller",
-        hosts
-            .on(Host::B, &binary("controller"))
-            .args(["--domain", hosts.domain(Host::B)]),
-    );
-    let bridge_a = p.spawn("bridge-a", &mut hosts.bridge(Host::A, "plant"));
+    // The monitor and the plant of a flight on `domain`, both on A.
+    let monitor_on = |domain: &str, out: &Path| {
+        let mut c = hosts.on(Host::A, &binary("monitor"));
+        c.args(["--domain", domain, "--out", out.to_str().unwrap()]);
+        c
+    };
+    let plant_on = |domain: &str| {
+        let mut c = hosts.on(Host::A, &binary("plant"));
+        c.args([
+            "--domain",
+            domain,
+            "--duration",
+            &duration,
+            "--await-monitor",
+        ]);
+        c
+    };
+    let (bridge_a, bridge_b) = start_link(&mut p, &hosts, Stdio::piped());
     let remote_out = dir.path().join("remote");
     p.spawn(
         "monitor",
-        hosts.on(Host::A, &binary("monitor")).args([
-            "--domain",
-            hosts.domain(Host::A),
-            "--out",
-            remote_out.to_str().unwrap(),
-        ]),
+        &mut monitor_on(hosts.domain(Host::A), &remote_out),
     );
     let local_out = dir.path().join("local");
     if let Some(d) = &local {
@@ -450,58 +490,20 @@ fn fly_across(test: &str, duration_s: f64, beside: bool) -> (FlightFigures, Opti
                 .on(Host::A, &binary("controller"))
                 .args(["--domain", d]),
         );
-        p.spawn(
-            "local-monitor",
-            hosts.on(Host::A, &binary("monitor")).args([
-                "--domain",
-                d,
-                "--out",
-                local_out.to_str().unwrap(),
-            ]),
-        );
-        p.spawn(
-            "local-plant",
-            hosts.on(Host::A, &binary("plant")).args([
-                "--domain",
-                d,
-                "--duration",
-                &duration,
-                "--await-monitor",
-            ]),
-        );
+        p.spawn("local-monitor", &mut monitor_on(d, &local_out));
+        p.spawn("local-plant", &mut plant_on(d));
     }
-    p.spawn(
-        "plant",
-        hosts.on(Host::A, &binary("plant")).args([
-            "--domain",
-            hosts.domain(Host::A),
-            "--duration",
-            &duration,
-            "--await-monitor",
-        ]),
-    );
+    p.spawn("plant", &mut plant_on(hosts.domain(Host::A)));
     let run_bound = BOUND + Duration::from_secs_f64(duration_s);
-    let plant = p.output("plant", run_bound);
-    assert!(plant.status.success(), "plant: {}", stderr(&plant));
-    let monitor = p.output("monitor", BOUND);
-    assert!(monitor.status.success(), "monitor: {}", stderr(&monitor));
-    let ctl = p.output("controller", BOUND);
-    assert!(ctl.status.success(), "controller: {}", stderr(&ctl));
-    let remote = FlightFigures::read(&remote_out, &stderr(&plant), &stderr(&ctl));
+    let remote = FlightFigures::finished(&mut p, "", &remote_out, run_bound);
     let a = stop(&mut p, bridge_a, "bridge-a");
     let b = stop(&mut p, bridge_b, "bridge-b");
     assert!(a.status.success(), "bridge-a: {}", stderr(&a));
     assert!(b.status.success(), "bridge-b: {}", stderr(&b));
     eprintln!("bridge-a: {}bridge-b: {}", stderr(&a), stderr(&b));
-    let local_figures = local.as_ref().map(|_| {
-        let plant = p.output("local-plant", run_bound);
-        assert!(plant.status.success(), "local plant: {}", stderr(&plant));
-        let m = p.output("local-monitor", BOUND);
-        assert!(m.status.success(), "local monitor: {}", stderr(&m));
-        let c = p.output("local-controller", BOUND);
-        assert!(c.status.success(), "local controller: {}", stderr(&c));
-        FlightFigures::read(&local_out, &stderr(&plant), &stderr(&c))
-    });
+    let local_figures = local
+        .as_ref()
+        .map(|_| FlightFigures::finished(&mut p, "local-", &local_out, run_bound));
     drop(p);
     for d in [hosts.domain(Host::A), hosts.domain(Host::B)]
         .into_iter()
@@ -592,6 +594,23 @@ impl Observer {
         }
     }
 
+    /// The publish stamp of the first FAILSAFE state published after `since_ns`, within 5 s;
+    /// else the test fails, saying `what` and the last state.
+    fn failsafe_after(&mut self, since_ns: u64, what: &str) -> u64 {
+        self.entered(mode::FAILSAFE, since_ns, 5_000_000_000, what)
+    }
+
+    /// The publish stamp of the first NORMAL state published after `since_ns`, within 10 s;
+    /// else the test fails, saying `what` and the last state.
+    fn normal_after(&mut self, since_ns: u64, what: &str) -> u64 {
+        self.entered(mode::NORMAL, since_ns, 10_000_000_000, what)
+    }
+
+    fn entered(&mut self, mode: u32, since_ns: u64, within_ns: u64, what: &str) -> u64 {
+        self.until_mode(mode, since_ns, 0, since_ns + within_ns)
+            .unwrap_or_else(|| panic!("{what}: {:?}", self.last))
+    }
+
     /// Keeps reading (the queue holds 4 s) until `until_ns`.
     fn pump(&mut self, until_ns: u64) {
         while rt::now_ns() < until_ns {
@@ -619,15 +638,7 @@ impl LinkedFlight {
     fn start(test: &str, duration_s: f64) -> LinkedFlight {
         let hosts = TwoHosts::new(test);
         let mut p = Processes::default();
-        let bridge_b = p.spawn("bridge-b", &mut hosts.bridge(Host::B, "controller"));
-        p.spawn(
-            "controller",
-            hosts
-                .on(Host::B, &binary("controller"))
-                .args(["--domain", hosts.domain(Host::B)])
-                .stderr(Stdio::null()),
-        );
-        let bridge_a = p.spawn("bridge-a", &mut hosts.bridge(Host::A, "plant"));
+        let (bridge_a, bridge_b) = start_link(&mut p, &hosts, Stdio::null());
         p.spawn(
             "plant",
             hosts
@@ -717,20 +728,12 @@ fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
         let down = cutter.set(false);
         let failsafe = f
             .observer
-            .until_mode(mode::FAILSAFE, down, 0, down + 5_000_000_000);
-        let failsafe = failsafe
-            .unwrap_or_else(|| panic!("no FAILSAFE within 5 s of the cut: {:?}", f.observer.last));
+            .failsafe_after(down, "no FAILSAFE within 5 s of the cut");
         f.observer.pump(down + (cut_s * 1e9) as u64);
         let up = cutter.set(true);
         let normal = f
             .observer
-            .until_mode(mode::NORMAL, up, 0, up + 10_000_000_000)
-            .unwrap_or_else(|| {
-                panic!(
-                    "not NORMAL within 10 s of the restore: {:?}",
-                    f.observer.last
-                )
-            });
+            .normal_after(up, "not NORMAL within 10 s of the restore");
         let cut = Cut {
             failsafe_after_ns: failsafe - down,
             normal_after_ns: normal - up,
@@ -804,8 +807,7 @@ fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
         // the session to bridge B closes and the proxy leaves. No need to wait for the timeout.
         let failsafe = f
             .observer
-            .until_mode(mode::FAILSAFE, killed, 0, killed + 5_000_000_000)
-            .unwrap_or_else(|| panic!("{host:?}: no FAILSAFE: {:?}", f.observer.last));
+            .failsafe_after(killed, &format!("{host:?}: no FAILSAFE"));
         assert!(
             failsafe - killed <= COMMAND_TIMEOUT_NS + 2 * PERIOD_NS,
             "{host:?}: FAILSAFE {} ms after the kill",
@@ -815,8 +817,7 @@ fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
         let restarted = rt::now_ns();
         let normal = f
             .observer
-            .until_mode(mode::NORMAL, restarted, 0, restarted + 10_000_000_000)
-            .unwrap_or_else(|| panic!("{host:?}: not NORMAL again: {:?}", f.observer.last));
+            .normal_after(restarted, &format!("{host:?}: not NORMAL again"));
         eprintln!(
             "bridge {host:?} killed: FAILSAFE after {:.0} ms; restarted, NORMAL after {:.0} ms",
             (failsafe - killed) as f64 / 1e6,
@@ -846,10 +847,7 @@ fn delay_and_loss_fly_the_failsafe_and_clearing_them_recovers() {
         f.finish();
         return;
     }
-    let failsafe = f
-        .observer
-        .until_mode(mode::FAILSAFE, added, 0, added + 5_000_000_000)
-        .unwrap_or_else(|| panic!("no FAILSAFE under netem: {:?}", f.observer.last));
+    let failsafe = f.observer.failsafe_after(added, "no FAILSAFE under netem");
     assert!(failsafe - added <= COMMAND_TIMEOUT_NS + 2 * PERIOD_NS + 50_000_000);
     f.observer.pump(rt::now_ns() + 2_000_000_000);
     let low = f.observer.last.unwrap();
@@ -858,8 +856,7 @@ fn delay_and_loss_fly_the_failsafe_and_clearing_them_recovers() {
     f.hosts.netem(None);
     let normal = f
         .observer
-        .until_mode(mode::NORMAL, cleared, 0, cleared + 10_000_000_000)
-        .unwrap_or_else(|| panic!("not NORMAL once netem is gone: {:?}", f.observer.last));
+        .normal_after(cleared, "not NORMAL once netem is gone");
     eprintln!(
         "netem 5 ms / 1 %: FAILSAFE after {:.0} ms; cleared, NORMAL after {:.0} ms",
         (failsafe - added) as f64 / 1e6,
@@ -895,6 +892,54 @@ fn pso_result(dir: &Path) -> (serde_json::Value, String) {
     )
 }
 
+/// `pso_args` on the workers already on `domain` (`--attach`).
+fn attached_pso_args<'a>(
+    particles: &'a str,
+    iterations: &'a str,
+    out: &'a str,
+    domain: &'a str,
+) -> Vec<&'a str> {
+    let mut args = pso_args(particles, iterations, out);
+    args.extend(["--attach", "--domain", domain]);
+    args
+}
+
+/// A test's PSO runs: their output directories, in one temporary directory, and the processes
+/// started on this host (not in a namespace).
+struct PsoRuns {
+    dir: tempfile::TempDir,
+    here: Processes,
+}
+
+impl PsoRuns {
+    fn new() -> PsoRuns {
+        PsoRuns {
+            dir: tempfile::tempdir().unwrap(),
+            here: Processes::default(),
+        }
+    }
+
+    /// The output directory of run `name`.
+    fn out(&self, name: &str) -> String {
+        self.dir.path().join(name).to_str().unwrap().to_string()
+    }
+
+    /// The reference: `pso_args` on this process's threads, here, into `out(name)`; its result.
+    fn on_threads(
+        &mut self,
+        name: &str,
+        particles: &str,
+        iterations: &str,
+        timeout: Duration,
+    ) -> (serde_json::Value, String) {
+        let out = self.out(name);
+        let args = pso_args(particles, iterations, &out);
+        let (o, _) = run_tuner(&mut self.here, None, name, &args, timeout);
+        assert!(o.status.success(), "{}", stderr(&o));
+        pso_result(Path::new(&out))
+    }
+}
+
 /// Runs `tuner` with `args` on `host` (or here), returns its output and wall time.
 fn run_tuner(
     p: &mut Processes,
@@ -925,32 +970,24 @@ fn run_tuner(
 fn tuning_hosts(test: &str, remote: u32, local: u32) -> (TwoHosts, Processes) {
     let hosts = TwoHosts::new(test);
     let mut p = Processes::default();
+    let spawn_workers = |p: &mut Processes, host: Host, ids: std::ops::Range<u32>| {
+        for id in ids {
+            p.spawn(
+                &format!("worker-{id}"),
+                hosts.on(host, &binary("tuner")).args([
+                    "worker",
+                    "--domain",
+                    hosts.domain(host),
+                    "--id",
+                    &id.to_string(),
+                ]),
+            );
+        }
+    };
     p.spawn("bridge-b", &mut hosts.bridge(Host::B, "workers"));
-    for id in 0..remote {
-        p.spawn(
-            &format!("worker-{id}"),
-            hosts.on(Host::B, &binary("tuner")).args([
-                "worker",
-                "--domain",
-                hosts.domain(Host::B),
-                "--id",
-                &id.to_string(),
-            ]),
-        );
-    }
+    spawn_workers(&mut p, Host::B, 0..remote);
     p.spawn("bridge-a", &mut hosts.bridge(Host::A, "tuner"));
-    for id in 10..10 + local {
-        p.spawn(
-            &format!("worker-{id}"),
-            hosts.on(Host::A, &binary("tuner")).args([
-                "worker",
-                "--domain",
-                hosts.domain(Host::A),
-                "--id",
-                &id.to_string(),
-            ]),
-        );
-    }
+    spawn_workers(&mut p, Host::A, 10..10 + local);
     await_nodes(
         hosts.domain(Host::A),
         "the workers (proxies and local)",
@@ -965,24 +1002,12 @@ fn tuning_hosts(test: &str, remote: u32, local: u32) -> (TwoHosts, Processes) {
 #[test]
 fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
     let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let mut here = Processes::default();
-    let threads = out("threads");
-    let (o, _) = run_tuner(
-        &mut here,
-        None,
-        "threads",
-        &pso_args("8", "6", &threads),
-        BOUND * 4,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let reference = pso_result(Path::new(&threads));
+    let mut runs = PsoRuns::new();
+    let reference = runs.on_threads("threads", "8", "6", BOUND * 4);
     for (test, remote, local) in [("psoremote", 2, 0), ("psomixed", 1, 1)] {
         let (hosts, mut p) = tuning_hosts(test, remote, local);
-        let dest = out(test);
-        let mut args = pso_args("8", "6", &dest);
-        args.extend(["--attach", "--domain", hosts.domain(Host::A)]);
+        let dest = runs.out(test);
+        let args = attached_pso_args("8", "6", &dest, hosts.domain(Host::A));
         let (o, _) = run_tuner(&mut p, Some(&hosts), "tuner", &args, BOUND * 4);
         assert!(o.status.success(), "{test}: {}", stderr(&o));
         assert_eq!(pso_result(Path::new(&dest)), reference, "{test}");
@@ -996,31 +1021,15 @@ fn remote_and_mixed_workers_give_the_in_process_result_bit_for_bit() {
 #[test]
 fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
     let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let mut here = Processes::default();
-    let reference = out("reference");
-    let (o, _) = run_tuner(
-        &mut here,
-        None,
-        "reference",
-        &pso_args("8", "12", &reference),
-        BOUND * 4,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    let mut runs = PsoRuns::new();
+    let reference = runs.on_threads("reference", "8", "12", BOUND * 4);
     // Two remote workers, none local: one is killed, then the link cut leaves the tuner with no
     // worker at all until it is restored.
     let (hosts, mut p) = tuning_hosts("psofault", 2, 0);
     let mut cutter = hosts.cutter();
-    let dest = out("disturbed");
-    let mut args = pso_args("8", "12", &dest);
-    args.extend([
-        "--attach",
-        "--domain",
-        hosts.domain(Host::A),
-        "--worker-timeout",
-        "2",
-    ]);
+    let dest = runs.out("disturbed");
+    let mut args = attached_pso_args("8", "12", &dest, hosts.domain(Host::A));
+    args.extend(["--worker-timeout", "2"]);
     let mut c = hosts.on(Host::A, &binary("tuner"));
     c.args(&args);
     p.spawn("tuner", &mut c);
@@ -1057,7 +1066,7 @@ fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
     assert!(killed, "a remote worker was killed");
     assert_eq!(
         pso_result(Path::new(&dest)),
-        pso_result(Path::new(&reference)),
+        reference,
         "{}",
         lines.join("\n")
     );
@@ -1069,23 +1078,13 @@ fn a_killed_remote_worker_and_a_cut_link_cost_only_time() {
 #[ignore = "PSO 15 x 100 for docs/distributed.md (minutes)"]
 fn pso_15x100_on_remote_workers() {
     let _serial = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let out = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
     let long = BOUND * 40;
-    let mut here = Processes::default();
-    let threads = out("threads");
-    let (o, _) = run_tuner(
-        &mut here,
-        None,
-        "threads",
-        &pso_args("15", "100", &threads),
-        long,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    let mut runs = PsoRuns::new();
+    let reference = runs.on_threads("threads", "15", "100", long);
     // Local workers already running too, attached like the remote ones: the same start-up.
     let local_domain = unique_domain("pso15local");
     for id in 0..2 {
-        here.spawn(
+        runs.here.spawn(
             &format!("local-worker-{id}"),
             Command::new(binary("tuner"))
                 .args(["worker", "--domain", &local_domain, "--id", &id.to_string()])
@@ -1095,22 +1094,19 @@ fn pso_15x100_on_remote_workers() {
     await_nodes(&local_domain, "the local workers", |n| {
         count(n, "worker-0") == 1 && count(n, "worker-1") == 1
     });
-    let local = out("local");
-    let mut args = pso_args("15", "100", &local);
-    args.extend(["--attach", "--domain", &local_domain]);
-    let (o, local_time) = run_tuner(&mut here, None, "local", &args, long);
+    let local = runs.out("local");
+    let args = attached_pso_args("15", "100", &local, &local_domain);
+    let (o, local_time) = run_tuner(&mut runs.here, None, "local", &args, long);
     assert!(o.status.success(), "{}", stderr(&o));
     let (hosts, mut p) = tuning_hosts("pso15", 2, 0);
-    let remote = out("remote");
-    let mut args = pso_args("15", "100", &remote);
-    args.extend(["--attach", "--domain", hosts.domain(Host::A)]);
+    let remote = runs.out("remote");
+    let args = attached_pso_args("15", "100", &remote, hosts.domain(Host::A));
     let (o, remote_time) = run_tuner(&mut p, Some(&hosts), "tuner", &args, long);
     assert!(o.status.success(), "{}", stderr(&o));
-    let reference = pso_result(Path::new(&threads));
     assert_eq!(pso_result(Path::new(&local)), reference);
     assert_eq!(pso_result(Path::new(&remote)), reference);
     drop(p);
-    drop(here);
+    drop(runs);
     assert_clean(&local_domain);
     // `--iterations` counts the initial swarm's evaluation: 15 x 100 episodes.
     let episodes = 15.0 * 100.0;
