@@ -19,7 +19,7 @@ use tungstenite::{Message, WebSocket};
 
 use crate::FlightLogError;
 use crate::Frame;
-use crate::mcap_log::{LogClock, POSE_EVERY_TICKS};
+use crate::mcap_log::LogClock;
 use crate::schema::{Channel, Encoder};
 
 /// The protocol a viewer must ask for.
@@ -116,13 +116,8 @@ impl LiveServer {
             return;
         }
         let (sent, dropped) = (&mut self.sent, &mut self.dropped);
-        let with_pose = frame.tick.is_multiple_of(POSE_EVERY_TICKS);
-        self.encoder.encode(
-            frame,
-            log_time,
-            with_pose,
-            &mut self.buf,
-            |channel, bytes| {
+        self.encoder
+            .encode(frame, log_time, &mut self.buf, |channel, bytes| {
                 for v in viewers.iter() {
                     let Some(id) = v.subscriptions.lock().expect("short hold")[channel as usize]
                     else {
@@ -139,8 +134,7 @@ impl LiveServer {
                         Err(TrySendError::Disconnected(_)) => {}
                     }
                 }
-            },
-        );
+            });
     }
 
     /// Closes every viewer and the listener; returns what was served.

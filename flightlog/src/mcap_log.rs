@@ -17,9 +17,6 @@ const CHUNK_BYTES: u64 = 2 << 20;
 /// zstd level: 9 is within the writer thread's means at 500 frames/s and about 10 % smaller than
 /// the default 3 (docs/outputs.md).
 const ZSTD_LEVEL: u32 = 9;
-/// `/tf` and `/pose` come every this many ticks (50 Hz at 2 ms): a 3-D panel needs no more,
-/// and the full-rate pose is in `/state`.
-pub const POSE_EVERY_TICKS: u64 = 10;
 
 /// Messages written per channel, and the file's size.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -132,15 +129,10 @@ impl McapLog {
     /// Writes the messages of one period; returns its log time.
     pub fn write(&mut self, frame: &Frame) -> Result<u64, FlightLogError> {
         let log_time = self.clock.at(frame.sim_time_s);
-        let with_pose = frame.tick.is_multiple_of(POSE_EVERY_TICKS);
         let (writer, ids, counts) = (&mut self.writer, &self.ids, &mut self.counts);
         let mut result = Ok(());
-        self.encoder.encode(
-            frame,
-            log_time,
-            with_pose,
-            &mut self.buf,
-            |channel, bytes| {
+        self.encoder
+            .encode(frame, log_time, &mut self.buf, |channel, bytes| {
                 if let (Some(id), Ok(())) = (ids[channel as usize], &result) {
                     let header = MessageHeader {
                         channel_id: id,
@@ -151,8 +143,7 @@ impl McapLog {
                     result = writer.write_to_known_channel(&header, bytes);
                     counts[channel as usize] += 1;
                 }
-            },
-        );
+            });
         result.map_err(|source| FlightLogError::Mcap {
             path: self.path.clone(),
             source,

@@ -85,6 +85,10 @@ pub struct QuadLoop {
     pub missed_ticks: u64,
 }
 
+/// `/tf` and `/pose` come every this many ticks (50 Hz at 2 ms): a 3-D panel needs no more,
+/// and the full-rate pose is in `/state`.
+pub const POSE_EVERY_TICKS: u64 = 10;
+
 /// The channels, in the order of [`Channel`]'s discriminants.
 pub const TOPICS: [&str; 8] = [
     "/state",
@@ -165,13 +169,12 @@ pub struct Encoder {
 }
 
 impl Encoder {
-    /// Calls `out(channel, bytes)` for each message of `frame` (with `/tf` and `/pose` when
-    /// `with_pose`), in [`Channel`] order.
+    /// Calls `out(channel, bytes)` for each message of `frame` (with `/tf` and `/pose` every
+    /// [`POSE_EVERY_TICKS`] ticks), in [`Channel`] order.
     pub fn encode(
         &mut self,
         frame: &Frame,
         log_time_ns: u64,
-        with_pose: bool,
         buf: &mut Vec<u8>,
         mut out: impl FnMut(Channel, &[u8]),
     ) {
@@ -266,7 +269,7 @@ impl Encoder {
             emit(Channel::Loop, &|b| figures.encode(b).expect("a Vec grows"));
         }
 
-        if with_pose {
+        if frame.tick.is_multiple_of(POSE_EVERY_TICKS) {
             let translation = Some(Vector3 {
                 x: p[0],
                 y: p[1],

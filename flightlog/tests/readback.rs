@@ -135,7 +135,7 @@ fn an_episode_reads_back_channel_by_channel() {
     assert_eq!(counts["/attitude_setpoint"], rows);
     assert_eq!(
         counts["/tf"],
-        rows.div_ceil(flightlog::mcap_log::POSE_EVERY_TICKS)
+        rows.div_ceil(flightlog::schema::POSE_EVERY_TICKS)
     );
     assert!(
         !counts.contains_key("/loop"),
@@ -210,7 +210,7 @@ fn an_episode_reads_back_channel_by_channel() {
             }
             "/tf" => {
                 assert_eq!(schema.name, "foxglove.FrameTransform");
-                let r = &trace.rows[i * flightlog::mcap_log::POSE_EVERY_TICKS as usize];
+                let r = &trace.rows[i * flightlog::schema::POSE_EVERY_TICKS as usize];
                 assert_eq!(f.bytes(2), WORLD_FRAME.as_bytes());
                 assert_eq!(f.bytes(3), BODY_FRAME.as_bytes());
                 let translation = decode(&f.bytes(4));
