@@ -99,31 +99,34 @@ impl Mode {
     }
 }
 
-/// Flies the nominal scenario under `settings` on `domain` (`mode`: real time for some seconds,
-/// or the whole episode in lockstep), the processes' files in `dir`, and returns the monitor's
-/// summary and what each process cost.
-pub fn fly(
-    bins: &Binaries,
-    settings: &Settings,
-    domain: &Domain,
-    dir: &Path,
-    mode: Mode,
-    stop: &Stop,
-) -> Result<(Summary, FlightCpu), BenchError> {
-    let seconds = mode.seconds();
+/// One flight of the nominal scenario: the binaries that fly it, under `settings`, on `domain`
+/// (`mode`: real time for some seconds, or the whole episode in lockstep), the processes'
+/// files in `dir`.
+#[derive(Debug, Clone, Copy)]
+pub struct Flight<'a> {
+    pub bins: &'a Binaries,
+    pub settings: &'a Settings,
+    pub domain: &'a Domain,
+    pub dir: &'a Path,
+    pub mode: Mode,
+}
+
+/// Flies `flight` and returns the monitor's summary and what each process cost.
+pub fn fly(flight: &Flight, stop: &Stop) -> Result<(Summary, FlightCpu), BenchError> {
+    let dir = flight.dir;
     std::fs::create_dir_all(dir).map_err(BenchError::io(format!("creating {}", dir.display())))?;
-    domain::clean(domain)?;
+    domain::clean(flight.domain)?;
     let load_log = dir.join("stress-ng.log");
     // The load starts first and the flight right away: the plant's readiness wait (its peers on
     // the bus) takes longer than stress-ng needs to start its workers.
-    let load = if settings.loaded {
-        Some(Load::start(seconds + 5, &load_log)?)
+    let load = if flight.settings.loaded {
+        Some(Load::start(flight.mode.seconds() + 5, &load_log)?)
     } else {
         None
     };
-    let flown = fly_processes(bins, settings, domain, dir, mode, stop);
+    let flown = fly_processes(flight, stop);
     let unloaded = load.map_or(Ok(()), |l| l.stop(&load_log));
-    let cleaned = domain::clean(domain);
+    let cleaned = domain::clean(flight.domain);
     let cpu = flown?;
     unloaded?;
     cleaned?;
@@ -137,14 +140,14 @@ pub fn fly(
     Ok((summary, cpu))
 }
 
-fn fly_processes(
-    bins: &Binaries,
-    settings: &Settings,
-    domain: &Domain,
-    dir: &Path,
-    mode: Mode,
-    stop: &Stop,
-) -> Result<FlightCpu, BenchError> {
+fn fly_processes(flight: &Flight, stop: &Stop) -> Result<FlightCpu, BenchError> {
+    let Flight {
+        bins,
+        settings,
+        domain,
+        dir,
+        mode,
+    } = *flight;
     let seconds = mode.seconds();
     let d = domain.name();
     let loop_args = settings.loop_args();

@@ -11,7 +11,7 @@ use serde::Serialize;
 use crate::cyclictest::{self, Wakeups};
 use crate::domain;
 use crate::error::BenchError;
-use crate::flight::{self, Binaries, FlightCpu};
+use crate::flight::{self, Binaries, Flight, FlightCpu};
 use crate::link::Transport;
 use crate::load::{self, Load};
 use crate::matrix::{self, Settings};
@@ -249,14 +249,14 @@ fn lockstep(
             "pipeline: lockstep {}/{LOCKSTEP_FLIGHTS}, the 10 s episode on domain {domain}",
             i + 1
         );
-        match flight::fly(
+        let lockstep = Flight {
             bins,
-            &Settings::DEFAULT,
-            &domain,
-            &out,
-            flight::Mode::Lockstep,
-            stop,
-        ) {
+            settings: &Settings::DEFAULT,
+            domain: &domain,
+            dir: &out,
+            mode: flight::Mode::Lockstep,
+        };
+        match flight::fly(&lockstep, stop) {
             Ok((summary, cpu)) => {
                 eprintln!("  {:.1} ms", summary.wall_time_s * 1e3);
                 l.wall_s.push(summary.wall_time_s);
@@ -303,8 +303,14 @@ fn fly_case(
         summary: None,
         error: None,
     };
-    let mode = flight::Mode::RealTime { seconds };
-    match flight::fly(bins, settings, &domain, &dir.join(&name), mode, stop) {
+    let case = Flight {
+        bins,
+        settings,
+        domain: &domain,
+        dir: &dir.join(&name),
+        mode: flight::Mode::RealTime { seconds },
+    };
+    match flight::fly(&case, stop) {
         Ok((summary, cpu)) => {
             let us = |ns: u64| ns as f64 / 1e3;
             eprintln!(
