@@ -122,6 +122,25 @@ const PALETTE: [RGBColor; 8] = [
 /// Series with more points than this are drawn with hairlines.
 const DENSE: usize = 2000;
 
+impl LineStyle {
+    /// The colour and stroke of a series of `points` points. plotters draws wide strokes as
+    /// polygons, which spike out of the chart on the nearly vertical segments of dense series;
+    /// those get hairlines, as dashed ones do.
+    fn stroke(self, points: usize) -> (RGBColor, ShapeStyle) {
+        let color = PALETTE[self.color % PALETTE.len()];
+        let wide = !self.dashed && points <= DENSE;
+        (
+            color,
+            ShapeStyle::from(&color).stroke_width(if wide { 2 } else { 1 }),
+        )
+    }
+}
+
+/// A series' mark in the legend: a short line in its colour.
+fn legend_mark(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color)
+}
+
 /// Writes `stem.png` and `stem.svg` and returns their paths.
 pub fn render(figure: &Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
     let rows = figure.panels.len().div_ceil(figure.columns) as u32;
@@ -237,11 +256,7 @@ where
     }
     mesh.draw()?;
     for s in &panel.series {
-        let color = PALETTE[s.style.color % PALETTE.len()];
-        // plotters draws wide strokes as polygons, which spike out of the chart on the nearly
-        // vertical segments of dense series; those get hairlines.
-        let wide = !s.style.dashed && s.points.len() <= DENSE;
-        let style = ShapeStyle::from(&color).stroke_width(if wide { 2 } else { 1 });
+        let (color, style) = s.style.stroke(s.points.len());
         let points = s
             .points
             .iter()
@@ -252,9 +267,7 @@ where
         } else {
             chart.draw_series(LineSeries::new(points, style))?
         };
-        drawn
-            .label(s.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+        drawn.label(s.label.as_str()).legend(legend_mark(color));
     }
     if panel.series.len() > 1 {
         chart
@@ -357,9 +370,7 @@ fn draw_3d<DB: DrawingBackend>(
         .label_style(("sans-serif", 12))
         .draw()?;
     for s in &figure.series {
-        let color = PALETTE[s.style.color % PALETTE.len()];
-        let wide = !s.style.dashed && s.points.len() <= DENSE;
-        let style = ShapeStyle::from(&color).stroke_width(if wide { 2 } else { 1 });
+        let (color, style) = s.style.stroke(s.points.len());
         let points = s
             .points
             .iter()
@@ -368,7 +379,7 @@ fn draw_3d<DB: DrawingBackend>(
         chart
             .draw_series(LineSeries::new(points, style))?
             .label(s.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+            .legend(legend_mark(color));
     }
     chart
         .configure_series_labels()
