@@ -15,6 +15,7 @@
 //! - [`cpu_time_ns`]: this process's CPU time, to report CPU use.
 //! - [`stop_on_signals`]: the flag a process's loop polls to end cleanly on SIGINT or SIGTERM.
 //! - [`set_parent_death_signal`] and [`parent_pid`]: a child process that ends with its parent.
+//! - [`IoError`]: an I/O error with what was being done, the `Io` case of the processes' errors.
 //!
 //! The system calls go through `rustix`, which checks their arguments in its types; the one
 //! left on `libc` is `sched_setscheduler`, which `rustix` does not offer.
@@ -32,7 +33,9 @@ use rustix::time::{ClockId, Timespec};
 /// A signal number, as [`set_parent_death_signal`] takes it (`rt::Signal::TERM`, ...).
 pub use rustix::process::Signal;
 
+mod io_error;
 mod spin;
+pub use io_error::IoError;
 pub use spin::{
     LatenessQuantile, PreciseSleeper, SPIN_CAP_NS, realtime, spin_pause, spin_until_ns,
 };
@@ -726,6 +729,42 @@ pub fn enter_loop(
         eprintln!("{name}: warning: {warning}");
     }
     (guard, stop)
+}
+
+/// The `main` of a loop process once its command line is parsed. `config` is what the
+/// arguments' checks made of them: an error is a usage error (exit code 2). `check` (`--check`)
+/// ends the process there, with success. Otherwise [`enter_loop`] with the options `options`
+/// picks for the configuration, then `run` the loop: its summary line, or its error (exit code
+/// 1), goes to stderr as `name: ...`, with the settings still held.
+pub fn loop_process_main<C, E: std::fmt::Display>(
+    name: &str,
+    config: Result<C, impl std::fmt::Display>,
+    check: bool,
+    options: impl FnOnce(&C) -> RtOptions,
+    run: impl FnOnce(&C, &std::sync::Arc<std::sync::atomic::AtomicBool>) -> Result<String, E>,
+) -> std::process::ExitCode {
+    use std::process::ExitCode;
+    let config = match config {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if check {
+        return ExitCode::SUCCESS;
+    }
+    let (_guard, stop) = enter_loop(name, &options(&config));
+    match run(&config, &stop) {
+        Ok(summary) => {
+            eprintln!("{name}: {summary}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }
 
 /// A flag set by SIGINT or SIGTERM: a process's loops poll it and end through their own

@@ -105,13 +105,8 @@ struct PsoArgs {
     /// or a gains TOML file.
     #[arg(long, default_value = "default")]
     gains: String,
-    #[arg(long, default_value_t = 15)]
-    particles: usize,
-    /// Iterations, the evaluation of the initial swarm included (particles x iterations episodes).
-    #[arg(long, default_value_t = 100)]
-    iterations: usize,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    swarm: SwarmArgs,
     /// Weight of the control effort (summed total variation of U1..U4) added to the ITAE.
     #[arg(long, default_value_t = 0.0)]
     effort_weight: f64,
@@ -149,12 +144,8 @@ struct RobustArgs {
     /// attitude or position.
     #[arg(long, default_value = "attitude")]
     target: Target,
-    #[arg(long, default_value_t = 15)]
-    particles: usize,
-    #[arg(long, default_value_t = 100)]
-    iterations: usize,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    swarm: SwarmArgs,
     /// Weight of the control effort added to the ITAE (docs/tuning.md: ITAE alone chatters).
     #[arg(long, default_value_t = 0.001)]
     effort_weight: f64,
@@ -180,6 +171,29 @@ struct RobustArgs {
     out: Option<PathBuf>,
 }
 
+/// The swarm of `pso` and `robust`: the paper's PSO but for its size, length and seed.
+#[derive(clap::Args)]
+struct SwarmArgs {
+    #[arg(long, default_value_t = 15)]
+    particles: usize,
+    /// Iterations, the evaluation of the initial swarm included (particles x iterations episodes).
+    #[arg(long, default_value_t = 100)]
+    iterations: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl SwarmArgs {
+    /// The paper's PSO with `particles` particles and these iterations and seed.
+    fn config(&self, particles: usize) -> PsoConfig {
+        PsoConfig {
+            particles,
+            iterations: self.iterations,
+            ..PsoConfig::paper(self.seed)
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Via {
     InProcess,
@@ -201,10 +215,8 @@ fn run(cli: Cli) -> Result<(), TunerError> {
         } => {
             let scenario = Scenario::load(&scenario)?;
             let gains = Gains::load(controller, gains.as_deref())?;
-            let dir = output::run_dir(out.as_deref(), "evaluate").map_err(|e| TunerError::Io {
-                path: "runs".into(),
-                source: e,
-            })?;
+            let dir =
+                output::run_dir(out.as_deref(), "evaluate").map_err(TunerError::io("runs"))?;
             let e = evaluate::evaluate(&scenario, &gains);
             println!("{}: {}", e.label(), report::outcome_text(&e.result));
             print!("{}", report::episode_table(&e.result));
@@ -227,10 +239,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             record,
         } => {
             let gains = Gains::load(ControllerKind::Astsmc, Some(&astsmc_gains))?;
-            let dir = output::run_dir(out.as_deref(), "compare").map_err(|e| TunerError::Io {
-                path: "runs".into(),
-                source: e,
-            })?;
+            let dir = output::run_dir(out.as_deref(), "compare").map_err(TunerError::io("runs"))?;
             let comparison = compare::compare(&gains)?;
             print!("{}", comparison.table());
             if let Some(fit) = comparison.table_vii_fit() {
@@ -261,7 +270,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             ),
         ));
     }
-    if args.particles == 0 || args.iterations == 0 || args.sweep.contains(&0) {
+    if args.swarm.particles == 0 || args.swarm.iterations == 0 || args.sweep.contains(&0) {
         return Err(invalid(
             "--particles/--iterations/--sweep",
             "must be at least 1".into(),
@@ -284,7 +293,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         Some(count) => ScenarioSet::monte_carlo(
             &absolute(&args.distribution),
             count,
-            args.draw_seed.unwrap_or(args.seed),
+            args.draw_seed.unwrap_or(args.swarm.seed),
             args.aggregate,
         )?,
         None => {
@@ -317,13 +326,10 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         }
     });
     let domain = bus::Domain::new(&domain_name).map_err(|e| invalid("--domain", e.to_string()))?;
-    let dir = output::run_dir(args.out.as_deref(), "pso").map_err(|e| TunerError::Io {
-        path: "runs".into(),
-        source: e,
-    })?;
+    let dir = output::run_dir(args.out.as_deref(), "pso").map_err(TunerError::io("runs"))?;
     let paper = Gains::load(fitness::TUNED, Some("paper"))?;
     let sizes = if args.sweep.is_empty() {
-        vec![args.particles]
+        vec![args.swarm.particles]
     } else {
         args.sweep.clone()
     };
@@ -332,11 +338,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     let timeout = std::time::Duration::from_secs_f64(args.worker_timeout);
     let mut runs = Vec::new();
     for &particles in &sizes {
-        let config = PsoConfig {
-            particles,
-            iterations: args.iterations,
-            ..PsoConfig::paper(args.seed)
-        };
+        let config = args.swarm.config(particles);
         let label = format!("{} particles", particles);
         let tuning = if args.via == Via::Pipeline {
             let bin_dir = exe.parent().expect("the tuner lives in a directory");
@@ -393,10 +395,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         } else {
             dir.clone()
         };
-        std::fs::create_dir_all(&run_dir).map_err(|e| TunerError::Io {
-            path: run_dir.clone(),
-            source: e,
-        })?;
+        std::fs::create_dir_all(&run_dir).map_err(TunerError::io(&run_dir))?;
         tune::write(&run_dir, &problem, &tuning)?;
         print!("{}", tune::gains_table(&problem, &tuning, &paper));
         runs.push(tuning);
@@ -417,10 +416,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         let table = tune::sweep_table(args.target, &runs);
         println!("\n{table}");
         let md = dir.join("sweep.md");
-        std::fs::write(&md, &table).map_err(|e| TunerError::Io {
-            path: md.clone(),
-            source: e,
-        })?;
+        std::fs::write(&md, &table).map_err(TunerError::io(&md))?;
         let curves: Vec<_> = runs
             .iter()
             .map(|t| (format!("{} particles", t.config.particles), &t.result))
@@ -436,7 +432,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
 }
 
 fn robust(args: RobustArgs) -> Result<(), TunerError> {
-    if args.particles == 0 || args.iterations == 0 {
+    if args.swarm.particles == 0 || args.swarm.iterations == 0 {
         return Err(invalid(
             "--particles/--iterations",
             "must be at least 1".into(),
@@ -453,11 +449,7 @@ fn robust(args: RobustArgs) -> Result<(), TunerError> {
     }
     let base = Gains::load(fitness::TUNED, Some(&args.gains))?;
     let config = tuner::robust::RobustConfig {
-        pso: PsoConfig {
-            particles: args.particles,
-            iterations: args.iterations,
-            ..PsoConfig::paper(args.seed)
-        },
+        pso: args.swarm.config(args.swarm.particles),
         objective: Objective {
             target: args.target,
             effort_weight: args.effort_weight,
@@ -468,10 +460,7 @@ fn robust(args: RobustArgs) -> Result<(), TunerError> {
         held_out: args.held_out,
         draw_seed: args.draw_seed,
     };
-    let dir = output::run_dir(args.out.as_deref(), "robust").map_err(|e| TunerError::Io {
-        path: "runs".into(),
-        source: e,
-    })?;
+    let dir = output::run_dir(args.out.as_deref(), "robust").map_err(TunerError::io("runs"))?;
     let study = tuner::robust::study(&config, &fitness::astsmc(&base).expect("ASTSMC gains"))?;
     print!("{}", study.table());
     study.write(&dir)?;
