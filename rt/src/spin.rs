@@ -9,7 +9,8 @@
 
 use std::sync::atomic::Ordering;
 
-use crate::{REALTIME, now_ns, sleep_until_ns};
+use crate::sched::REALTIME;
+use crate::{now_ns, sleep_until_ns};
 
 /// The most a loop process spins per wait under SCHED_FIFO before it blocks: a tenth of the
 /// 2 ms period, so that even a process spinning in every period leaves its CPU free 90 % of

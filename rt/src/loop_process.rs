@@ -1,0 +1,65 @@
+//! How a loop process starts and ends: its stop flag, its settings, its exit code.
+
+use crate::sched::{RtGuard, RtOptions};
+
+/// What a loop process does before its loop, once its arguments are checked: take the stop
+/// flag of SIGINT and SIGTERM, apply `options` and say on stderr (`name: warning: ...`) what
+/// could not be applied. Keep the guard for as long as the loop runs.
+pub fn enter_loop(
+    name: &str,
+    options: &RtOptions,
+) -> (RtGuard, std::sync::Arc<std::sync::atomic::AtomicBool>) {
+    let stop = stop_on_signals();
+    let (guard, warnings) = options.apply();
+    for warning in warnings {
+        eprintln!("{name}: warning: {warning}");
+    }
+    (guard, stop)
+}
+
+/// The `main` of a loop process once its command line is parsed. `config` is what the
+/// arguments' checks made of them: an error is a usage error (exit code 2). `check` (`--check`)
+/// ends the process there, with success. Otherwise [`enter_loop`] with the options `options`
+/// picks for the configuration, then `run` the loop: its summary line, or its error (exit code
+/// 1), goes to stderr as `name: ...`, with the settings still held.
+pub fn loop_process_main<C, E: std::fmt::Display>(
+    name: &str,
+    config: Result<C, impl std::fmt::Display>,
+    check: bool,
+    options: impl FnOnce(&C) -> RtOptions,
+    run: impl FnOnce(&C, &std::sync::Arc<std::sync::atomic::AtomicBool>) -> Result<String, E>,
+) -> std::process::ExitCode {
+    use std::process::ExitCode;
+    let config = match config {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if check {
+        return ExitCode::SUCCESS;
+    }
+    let (_guard, stop) = enter_loop(name, &options(&config));
+    match run(&config, &stop) {
+        Ok(summary) => {
+            eprintln!("{name}: {summary}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A flag set by SIGINT or SIGTERM: a process's loops poll it and end through their own
+/// teardown (leaving the bus, writing their files) instead of dying mid-period.
+pub fn stop_on_signals() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::{Arc, atomic::AtomicBool};
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop)).expect("a signal handler");
+    }
+    stop
+}
