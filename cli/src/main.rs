@@ -111,6 +111,10 @@ fn main() -> ExitCode {
         Ok(v) => {
             if v == Verdict::Interrupted {
                 eprintln!("launch: interrupted");
+                if config.latest_link_in.is_some() {
+                    // Interrupted during the checks: the default directory is still empty.
+                    let _ = std::fs::remove_dir(&config.out_dir);
+                }
             }
             ExitCode::from(v.exit_code())
         }

@@ -264,4 +264,15 @@ mod tests {
         let gx = x * eta + eps.cross(&x);
         assert!((g_inverse_times(eta, &eps, &gx) - x).norm() < 1e-12);
     }
+
+    #[test]
+    fn near_a_half_turn_g_is_inverted_with_its_floored_scalar_part() {
+        // η = 0.05 is floored to 0.1: the inverse is that of 0.1 I + [ε×], for which
+        // η² + |ε|² is no longer 1.
+        let q = Quaternion::new(0.05, 0.6, -0.7, 0.0).normalize();
+        let (eta, eps) = (q.w, q.imag());
+        let x = Vector3::new(0.3, -1.2, 2.0);
+        let gx = x * ETA_FLOOR + eps.cross(&x);
+        assert!((g_inverse_times(eta, &eps, &gx) - x).norm() < 1e-12);
+    }
 }

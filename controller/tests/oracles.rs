@@ -685,7 +685,7 @@ fn pid_position_step_follows_the_designed_closed_loop() {
             at_s: 0.0,
             yaw_rad: 0.0,
         });
-        let mut controller = Pid::new(gains.clone(), &vehicle);
+        let mut controller = Pid::new(gains, &vehicle);
         let mut state = State::from_initial(
             &scenario::InitialState {
                 position_m: [0.0; 3],
@@ -752,7 +752,7 @@ fn pid_attitude_step_follows_the_designed_closed_loop_and_reset_clears_the_integ
         VEHICLE.hover_rotor_speed_rad_s(),
     );
     let jz = VEHICLE.inertia_kg_m2[2];
-    let mut controller = Pid::new(gains.clone(), &VEHICLE);
+    let mut controller = Pid::new(gains, &VEHICLE);
     let mut state = hover;
     let (mut yaw, mut rate) = (0.0_f64, 0.0_f64);
     let mut worst = 0.0_f64;
@@ -779,19 +779,25 @@ fn pid_attitude_step_follows_the_designed_closed_loop_and_reset_clears_the_integ
         "settles at the step: {yaw}"
     );
 
-    // reset: integrate a 1 m error for a second, reset, and answer as a fresh controller does.
+    // reset: integrate a 1 cm error for a second (small enough for the rotors to give every
+    // command, so the integral runs), reset, and answer as a fresh controller does.
     let away = Trajectory::new(ReferenceSpec::Hover {
-        position_m: [1.0, -1.0, 1.0],
+        position_m: [0.01, -0.01, 0.01],
         yaw_rad: 0.0,
     });
-    let mut used = Pid::new(gains.clone(), &VEHICLE);
+    let mut used = Pid::new(gains, &VEHICLE);
     for k in 0..500 {
         let t = k as f64 * DT;
         used.update(&input(t, &hover, &away.sample(t)));
     }
-    used.reset();
     let r = away.sample(0.0);
     let fresh = Pid::new(gains, &VEHICLE).update(&input(0.0, &hover, &r));
+    let wound = used.clone().update(&input(0.0, &hover, &r));
+    assert!(
+        (wound.wrench.thrust_n - fresh.wrench.thrust_n).abs() > 1e-3,
+        "the integral ran"
+    );
+    used.reset();
     let again = used.update(&input(0.0, &hover, &r));
     assert_eq!(again.wrench, fresh.wrench);
 }

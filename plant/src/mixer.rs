@@ -194,6 +194,103 @@ mod tests {
         Mixer::new(&VehicleParams::PAPER)
     }
 
+    /// The paper's vehicle with idling rotors: a lower limit that is not 0.
+    fn idling() -> Mixer {
+        Mixer::new(&VehicleParams {
+            rotor_speed_min_rad_s: 100.0,
+            ..VehicleParams::PAPER
+        })
+    }
+
+    fn even(m: &Mixer, speed_sq: f64) -> Wrench {
+        m.wrench(&Vector4::repeat(speed_sq))
+    }
+
+    #[test]
+    fn feasible_is_every_rotor_within_its_limits_edges_included() {
+        let (m, idle) = (mixer(), idling());
+        let max_sq = 450.0_f64 * 450.0;
+        for (mixer, min_sq) in [(&m, 0.0), (&idle, 100.0 * 100.0)] {
+            for w in [min_sq, 0.5 * (min_sq + max_sq), max_sq] {
+                let wrench = even(mixer, w);
+                assert!(mixer.is_feasible(&wrench), "Ω² = {w}");
+                let a = mixer.allocate(&wrench);
+                assert!(!a.is_saturated(), "Ω² = {w}: {a:?}");
+                assert!((a.rotor_speed_rad_s - Vector4::repeat(w.sqrt())).amax() < 1e-9);
+            }
+            assert!(!mixer.is_feasible(&even(mixer, 1.001 * max_sq)));
+            assert!(!mixer.is_feasible(&even(mixer, min_sq - 1.0)));
+        }
+        // Between 2 Ω_min and Ω_min²: below the idling limit.
+        assert!(!idle.is_feasible(&even(&idle, 5000.0)));
+    }
+
+    #[test]
+    fn with_idling_rotors_the_yaw_share_is_what_the_range_above_idle_holds() {
+        // Yaw spreads Ω² between the rotor pairs by 2 |y|: 0.9 of the range above idle
+        // (Ω_max² - Ω_min²) is given whole once the thrust moves up; 1.5 of it is given 2/3.
+        let idle = idling();
+        let (min_sq, max_sq) = (100.0_f64 * 100.0, 450.0_f64 * 450.0);
+        let range = max_sq - min_sq;
+        for (spread, share) in [(0.9, 1.0), (1.5, 2.0 / 3.0)] {
+            let y = 0.5 * spread * range;
+            let yaw = Wrench::new(
+                even(&idle, min_sq).thrust_n,
+                Vector3::new(
+                    0.0,
+                    0.0,
+                    y * 4.0 * VehicleParams::PAPER.drag_torque_coeff_n_m_s2,
+                ),
+            );
+            let a = idle.allocate(&yaw);
+            assert!(a.is_saturated());
+            assert_eq!(a.roll_pitch_scale, 1.0);
+            assert!((a.yaw_scale - share).abs() < 1e-12, "{spread}: {a:?}");
+            let given = idle.wrench(&a.rotor_speed_rad_s.map(|w| w * w));
+            let asked = yaw.torque_n_m.z * share;
+            assert!(
+                (given.torque_n_m.z - asked).abs() < 1e-9 * asked,
+                "{given:?}"
+            );
+            for w in a.rotor_speed_rad_s.iter() {
+                assert!((100.0 - 1e-9..=450.0 + 1e-9).contains(w), "{w}");
+            }
+        }
+    }
+
+    #[test]
+    fn beside_roll_the_yaw_share_fills_exactly_the_range_left() {
+        // Roll spreads the rotors' Ω² by 0.3 of the range above idle, yaw would by 1.2: the yaw
+        // share is the largest that fits beside the roll, (1 - 0.3) / 1.2, so the spread is the
+        // whole range, and both torques are given exactly in their shares (no rotor clamped).
+        let idle = idling();
+        let (min_sq, max_sq) = (100.0_f64 * 100.0, 450.0_f64 * 450.0);
+        let range = max_sq - min_sq;
+        let v = VehicleParams::PAPER;
+        let r = 0.15 * range;
+        let y = 0.6 * range;
+        let asked = Wrench::new(
+            even(&idle, 0.5 * (min_sq + max_sq)).thrust_n,
+            Vector3::new(
+                r * 4.0 * v.thrust_coeff_n_s2 * v.arm_m,
+                0.0,
+                y * 4.0 * v.drag_torque_coeff_n_m_s2,
+            ),
+        );
+        let a = idle.allocate(&asked);
+        assert_eq!(a.roll_pitch_scale, 1.0);
+        assert!((a.yaw_scale - 0.7 / 1.2).abs() < 1e-12, "{a:?}");
+        let sq = a.rotor_speed_rad_s.map(|w| w * w);
+        assert!((sq.max() - sq.min() - range).abs() < 1e-6 * range, "{sq:?}");
+        let given = idle.wrench(&sq);
+        let t = asked.torque_n_m;
+        assert!((given.torque_n_m.x - t.x).abs() < 1e-9 * t.x, "{given:?}");
+        assert!(
+            (given.torque_n_m.z - a.yaw_scale * t.z).abs() < 1e-9 * t.z,
+            "{given:?}"
+        );
+    }
+
     #[test]
     fn mixer_after_allocation_is_identity_inside_the_limits() {
         let m = mixer();

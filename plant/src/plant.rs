@@ -99,3 +99,29 @@ impl Plant {
         self.state = next;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Quaternion, Vector3};
+
+    #[test]
+    fn a_state_set_is_the_state_flown_and_a_collapsed_quaternion_stays_finite() {
+        let v = VehicleParams::PAPER;
+        let at_rest = scenario::InitialState {
+            position_m: [0.0; 3],
+            velocity_m_s: [0.0; 3],
+            yaw_rad: 0.0,
+        };
+        let mut s = State::from_initial(&at_rest, v.hover_rotor_speed_rad_s());
+        let mut plant = Plant::new(&v, Disturbance::None, 1, s);
+        s.position_m = Vector3::new(1.0, 2.0, 3.0);
+        plant.set_state(s);
+        assert_eq!(plant.state(), &s);
+        // A zero quaternion (a forged or corrupted state) is left as it is, not divided by 0.
+        s.attitude = Quaternion::new(0.0, 0.0, 0.0, 0.0);
+        plant.set_state(s);
+        plant.step(0.0, 0.002, &Wrench::default());
+        assert!(plant.state().attitude.coords.iter().all(|c| c.is_finite()));
+    }
+}

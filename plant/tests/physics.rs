@@ -36,14 +36,21 @@ fn fly(plant: &mut Plant, seconds: f64, command: impl Fn(f64) -> Wrench) {
 
 #[test]
 fn hover_thrust_holds_the_vehicle_still() {
-    let v = without_drag(vehicle());
-    let mut plant = Plant::new(&v, Disturbance::None, 1, at_rest());
-    let hover = Wrench::new(v.mass_kg * v.gravity_m_s2, Vector3::zeros());
-    fly(&mut plant, 10.0, |_| hover);
-    let s = plant.state();
-    assert!(s.position_m.norm() < 1e-9, "drifted to {:?}", s.position_m);
-    assert!(s.velocity_m_s.norm() < 1e-9);
-    assert!((s.rotor_speed_rad_s - Vector4::repeat(v.hover_rotor_speed_rad_s())).norm() < 1e-9);
+    // The paper's 1 kg, and 1.5 kg: the thrust is divided by the mass, not multiplied.
+    for mass_kg in [1.0, 1.5] {
+        let v = without_drag(VehicleParams {
+            mass_kg,
+            ..vehicle()
+        });
+        let mut plant = Plant::new(&v, Disturbance::None, 1, at_rest());
+        let hover = Wrench::new(v.mass_kg * v.gravity_m_s2, Vector3::zeros());
+        fly(&mut plant, 10.0, |_| hover);
+        let s = plant.state();
+        assert!(s.position_m.norm() < 1e-9, "drifted to {:?}", s.position_m);
+        assert!(s.velocity_m_s.norm() < 1e-9);
+        let hover_speed = Vector4::repeat(v.hover_rotor_speed_rad_s());
+        assert!((s.rotor_speed_rad_s - hover_speed).norm() < 1e-9);
+    }
 }
 
 #[test]
@@ -158,17 +165,22 @@ fn roll_torque_step_is_first_order_with_aerodynamic_friction() {
 
 #[test]
 fn drag_gives_the_analytic_terminal_velocity() {
+    // A 2 kg vehicle: m g = C v (linear) or C v² (quadratic) at the terminal velocity.
+    let heavy = VehicleParams {
+        mass_kg: 2.0,
+        ..vehicle()
+    };
     for (model, coefficient, terminal) in [
-        (DragModel::Linear, 0.5, -9.81 / 0.5),
-        (DragModel::Quadratic, 0.5, -(9.81_f64 / 0.5).sqrt()),
+        (DragModel::Linear, 0.5, -2.0 * 9.81 / 0.5),
+        (DragModel::Quadratic, 0.5, -(2.0 * 9.81_f64 / 0.5).sqrt()),
     ] {
-        let mut v = without_drag(vehicle());
+        let mut v = without_drag(heavy);
         v.drag = TranslationalDrag {
             model,
             coefficients: [coefficient; 3],
         };
         let mut plant = Plant::new(&v, Disturbance::None, 1, at_rest());
-        fly(&mut plant, 80.0, |_| Wrench::default());
+        fly(&mut plant, 160.0, |_| Wrench::default());
         let vz = plant.state().velocity_m_s.z;
         assert!(
             (vz - terminal).abs() < 1e-6,

@@ -237,4 +237,60 @@ mod tests {
             assert_eq!(p.fitness(&target.vector(&g)), itae);
         }
     }
+
+    #[test]
+    fn targets_round_trip_through_their_names_and_wire_numbers() {
+        for (t, name, wire) in [
+            (Target::Attitude, "attitude", 0),
+            (Target::Position, "position", 1),
+        ] {
+            assert_eq!((t.name(), t.to_u32()), (name, wire));
+            assert_eq!(name.parse::<Target>(), Ok(t));
+            assert_eq!(Target::from_u32(wire), Some(t));
+        }
+        assert_eq!(Target::from_u32(2), None);
+        assert!(
+            "yaw"
+                .parse::<Target>()
+                .unwrap_err()
+                .contains("unknown target `yaw`")
+        );
+    }
+
+    #[test]
+    fn the_effort_weight_adds_the_inputs_total_variation() {
+        let g = astsmc(&Gains::load(TUNED, None).unwrap()).expect("ASTSMC gains");
+        let r = fly(
+            &Scenario::builtin("nominal").unwrap(),
+            &Gains::Astsmc(g),
+            &mut (),
+        );
+        let effort: f64 = r.control.channels().iter().map(|c| c.total_variation).sum();
+        assert!(effort > 0.0);
+        let of = |effort_weight| {
+            Objective {
+                target: Target::Attitude,
+                effort_weight,
+            }
+            .of(&r)
+        };
+        let itae = r.itae.attitude_total();
+        assert_eq!(of(0.0), itae);
+        assert!((of(0.25) - (itae + 0.25 * effort)).abs() < 1e-12 * (itae + effort));
+    }
+
+    #[test]
+    fn a_candidate_that_diverges_is_told_from_one_that_flies() {
+        let g = astsmc(&Gains::load(TUNED, None).unwrap()).expect("ASTSMC gains");
+        let objective = Objective {
+            target: Target::Position,
+            effort_weight: 0.0,
+        };
+        let p = Problem::on(Scenario::builtin("nominal").unwrap(), g, objective);
+        let x = Target::Position.vector(&g);
+        assert!(!p.diverges(&x), "the default gains fly");
+        // λ < 0: the surface σ = λ e + c ė = 0 holds e growing as e^{-λ t / c}.
+        let unstable = [-x[0], x[1]];
+        assert!(p.diverges(&unstable));
+    }
 }

@@ -77,11 +77,11 @@ impl Watch {
             });
             return;
         }
-        if let Some(last) = self
-            .last_state
-            .filter(|l| !new_run && h.seq <= l.header.seq)
-        {
-            // A plant numbers its states from 0 and never goes back within its run.
+        // A plant numbers its states from 0 and never goes back within its run; a plant stopped
+        // while it waited for a command ends with the seq of its last state.
+        let back =
+            |l: &StateSample| h.seq < l.header.seq || (h.seq == l.header.seq && !s.is_end_of_run());
+        if let Some(last) = self.last_state.filter(|l| !new_run && back(l)) {
             self.judge.flag(Corruption::ForeignSamples, || {
                 format!(
                     "state {} of run {} after state {}: a second publisher",
@@ -348,7 +348,10 @@ impl Watch {
         let mut judge = self.judge.clone();
         judge.check_miss_rate(miss_rate);
         judge.check_ending(ended_by, last.header.sim_time_s);
-        judge.check_losses(state.lost, command.lost);
+        // With faults injected, a monitor frozen past its queue loses samples by design.
+        if !judge.expect_faults {
+            judge.check_losses(state.lost, command.lost);
+        }
         let filled = self.unknown_next.min(self.unknown_command_runs.len());
         if let Some(run) = self.unknown_command_runs[..filled]
             .iter()
@@ -485,6 +488,20 @@ mod tests {
             (c.published, c.received, c.lost, w.states.runs()),
             (5, 5, 0, 1)
         );
+    }
+
+    #[test]
+    fn a_plant_stopped_while_waiting_ends_with_the_seq_of_its_last_state() {
+        let mut w = Watch::default();
+        for seq in 0..4 {
+            w.on_state(&state(7, seq, seq));
+        }
+        let mut end = state(7, 3, 4);
+        end.header.flags |=
+            bus::payload::state_flags::END_OF_RUN | bus::payload::state_flags::STOPPED;
+        w.on_state(&end);
+        assert!(kinds(&w).is_empty(), "{:?}", w.judge.reasons());
+        assert!(w.ended);
     }
 
     #[test]
