@@ -269,6 +269,23 @@ mod tests {
     use super::test_functions::*;
     use super::*;
 
+    #[test]
+    fn the_test_functions_have_their_textbook_values() {
+        assert_eq!(sphere(&[1.0, -2.0, 3.0]), 14.0);
+        assert_eq!(rosenbrock(&[1.0, 1.0, 1.0]), 0.0);
+        // 100 (x₂ - x₁²)² + (1 - x₁)² at (0, 0), (2, 1) and (-1, 2).
+        assert_eq!(rosenbrock(&[0.0, 0.0]), 1.0);
+        assert_eq!(rosenbrock(&[2.0, 1.0]), 100.0 * 9.0 + 1.0);
+        assert_eq!(
+            rosenbrock(&[-1.0, 2.0, 0.0]),
+            100.0 + 4.0 + 100.0 * 16.0 + 1.0
+        );
+        assert_eq!(rastrigin(&[0.0, 0.0]), 0.0);
+        // At integers cos 2πx = 1: x² each; at halves cos = -1: x² + 20.
+        assert!((rastrigin(&[1.0, -2.0]) - 5.0).abs() < 1e-12);
+        assert!((rastrigin(&[0.5, 1.5]) - (0.25 + 2.25 + 40.0)).abs() < 1e-12);
+    }
+
     fn run(
         f: fn(&[f64]) -> f64,
         low: f64,
