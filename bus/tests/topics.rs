@@ -38,4 +38,12 @@ fn a_loop_topic_created_for_more_publishers_by_another_process_is_refused() {
         plant.polled_inbox::<StateSample>(bus::Depth::Every),
         Err(BusError::TopicWidened { .. })
     ));
+    drop((plant, _wide, node));
+    // iceoryx2 leaves the domain's management segment; the test leaves nothing.
+    let left = bus::cleanup::remove_leftovers(&domain).unwrap();
+    assert!(
+        left.remaining_files.is_empty(),
+        "{:?}",
+        left.remaining_files
+    );
 }
