@@ -10,10 +10,12 @@
 //! (+50 % plant mass) and `disturbance` (`1 - cos t` on x, y, z and yaw). Their TOML sources
 //! live in `scenarios/` at the repository root, as templates for new scenarios. `mass-inertial`
 //! is another reading of the mass experiment (+50 % translational inertia, weight unchanged), and
-//! [`MonteCarlo`] draws seeded, perturbed scenarios for robust tuning.
+//! `MonteCarlo` (cargo feature `monte-carlo`) draws seeded, perturbed scenarios for robust
+//! tuning.
 
 mod disturbance;
 mod error;
+#[cfg(feature = "monte-carlo")]
 mod monte_carlo;
 pub mod ranges;
 mod reference;
@@ -23,6 +25,7 @@ mod vehicle;
 
 pub use disturbance::Disturbance;
 pub use error::ConfigError;
+#[cfg(feature = "monte-carlo")]
 pub use monte_carlo::{Interval, MonteCarlo, Stream};
 pub use ranges::Range;
 pub use reference::ReferenceSpec;

@@ -25,11 +25,9 @@ fn every_shipped_scenario_loads() {
     let mut loaded = 0;
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
-        if path.file_name().is_some_and(|n| n == "monte-carlo.toml") {
-            // A distribution of scenarios, not a scenario.
-            scenario::MonteCarlo::load(path.to_str().unwrap())
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        } else if path.extension().is_some_and(|e| e == "toml") {
+        // A distribution of scenarios, not a scenario: `monte_carlo.rs` tests its loading.
+        let distribution = path.file_name().is_some_and(|n| n == "monte-carlo.toml");
+        if !distribution && path.extension().is_some_and(|e| e == "toml") {
             Scenario::load(path.to_str().unwrap())
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             loaded += 1;
