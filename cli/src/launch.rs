@@ -310,7 +310,8 @@ fn prepare_out_dir(dir: &Path) -> Result<(), LaunchError> {
         path: dir.to_path_buf(),
         source,
     };
-    if let Some(file) = FLIGHT_FILES.into_iter().find(|f| dir.join(f).exists()) {
+    let flown = monitor::FLIGHT_RECORD.iter().chain(&PROCESS_LOGS);
+    if let Some(&file) = flown.into_iter().find(|f| dir.join(f).exists()) {
         return Err(LaunchError::OutUsed {
             path: dir.to_path_buf(),
             file,
@@ -322,8 +323,8 @@ fn prepare_out_dir(dir: &Path) -> Result<(), LaunchError> {
     std::fs::remove_file(&probe).map_err(unwritable)
 }
 
-/// What a flight leaves in its directory.
-const FLIGHT_FILES: [&str; 4] = ["summary.json", "flight.mcap", "samples.csv", "plant.log"];
+/// The processes' own output, which the launch writes beside the monitor's record.
+const PROCESS_LOGS: [&str; 3] = ["monitor.out", "controller.log", "plant.log"];
 
 /// A new directory `runs/<stamp>` (or `<stamp>-2`, `-3`, ... when a launch in the same second
 /// took it), created here so that two launches never share one.

@@ -145,6 +145,8 @@ mod tests {
         let w = dt * dt * 5000.0 * 4999.0 / 2.0;
         assert!((itae.position[0] - 0.1 * w).abs() < 1e-9);
         assert!((itae.position[1] - 0.2 * w).abs() < 1e-9);
+        assert_eq!(itae.position[2], 0.0);
+        assert!((itae.position_total() - 0.3 * w).abs() < 1e-9);
         assert!((itae.attitude_total() - 0.05 * w).abs() < 1e-9);
         assert!((itae.yaw - 0.3 * w).abs() < 1e-9);
     }
@@ -175,5 +177,11 @@ mod tests {
         assert!((c[0].rms - 5.0_f64.sqrt()).abs() < 1e-12);
         assert_eq!(c[1].total_variation, 4.0);
         assert_eq!(c[1].mean, 0.0);
+        assert_eq!(s.count(), 2);
+        // No input yet: zeros, not the NaN of 0 / 0.
+        assert_eq!(
+            ControlStats::default().channels()[0],
+            ChannelStats::default()
+        );
     }
 }

@@ -33,6 +33,10 @@ pub use samples::{read_samples, sample_record};
 pub use summary::{LiveSummary, SCHEMA, Summary, TopicCounts};
 pub use tracker::{Pair, Tracker};
 
+/// The files that hold a monitor's record of a flight: a directory holding any of them has been
+/// flown into, and a second record there would be taken for (or overwrite) the first.
+pub const FLIGHT_RECORD: [&str; 3] = ["summary.json", "flight.mcap", "samples.csv"];
+
 /// How late the plant published a state after its period's deadline (0 in lockstep).
 pub fn wake_latency_ns(h: &bus::payload::StateHeader) -> u64 {
     if h.deadline_ns == 0 {

@@ -53,6 +53,17 @@ impl Corruption {
     ];
 }
 
+/// What the record of a flight is missing, from the two sides of each topic's accounting and
+/// from the CSV writer.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RecordCounts {
+    pub state_lost: u64,
+    pub command_lost: u64,
+    /// `published - received - lost`, both topics.
+    pub unaccounted: i64,
+    pub csv_rows_dropped: u64,
+}
+
 /// One reason, with what was seen.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reason {
@@ -115,13 +126,41 @@ impl Judge {
         });
     }
 
-    /// Judges the accounting: any sample lost on the way is a hole in the record.
-    pub fn check_losses(&mut self, state_lost: u64, command_lost: u64) {
-        if state_lost + command_lost > 0 {
-            self.flag(Corruption::SamplesLost, || {
-                format!("{state_lost} states and {command_lost} commands never reached the monitor")
-            });
+    /// Judges the record: samples lost on the way (gaps in the reader's sequence numbers), samples
+    /// the publishers' own counts and the reader's disagree on, and rows the CSV writer dropped
+    /// are all holes in it. With faults injected, a monitor frozen past its queue loses samples
+    /// by design: the gaps are then not judged, the other two still are.
+    pub fn check_record(&mut self, record: &RecordCounts) {
+        let lost = if self.expect_faults {
+            0
+        } else {
+            record.state_lost + record.command_lost
+        };
+        if lost == 0 && record.unaccounted == 0 && record.csv_rows_dropped == 0 {
+            return;
         }
+        self.flag(Corruption::SamplesLost, || {
+            let mut holes = Vec::new();
+            if lost > 0 {
+                holes.push(format!(
+                    "{} states and {} commands never reached the monitor",
+                    record.state_lost, record.command_lost
+                ));
+            }
+            if record.unaccounted != 0 {
+                holes.push(format!(
+                    "{} samples the publishers' counts and the reader's disagree on",
+                    record.unaccounted
+                ));
+            }
+            if record.csv_rows_dropped > 0 {
+                holes.push(format!(
+                    "{} CSV rows dropped by a writer that fell behind",
+                    record.csv_rows_dropped
+                ));
+            }
+            holes.join("; ")
+        });
     }
 
     /// The reasons in order of precedence.
@@ -181,18 +220,69 @@ mod tests {
 
     #[test]
     fn only_the_plants_end_of_run_and_no_loss_is_whole() {
-        let mut j = Judge::new(true, None);
+        let mut j = Judge::new(false, None);
         j.check_ending("end_of_run", 10.0);
-        j.check_losses(0, 0);
+        j.check_record(&RecordCounts::default());
         assert!(j.reasons().is_empty());
         j.check_ending("plant_stopped", 3.25);
-        j.check_losses(0, 2);
+        j.check_record(&RecordCounts {
+            command_lost: 2,
+            ..RecordCounts::default()
+        });
         let r = j.reasons();
         assert_eq!(r[0].kind, Corruption::Incomplete);
         assert!(r[0].detail.contains("plant was stopped at t = 3.250 s"));
         assert_eq!(r[1].kind, Corruption::SamplesLost);
+        assert_eq!(
+            r[1].detail,
+            "0 states and 2 commands never reached the monitor"
+        );
         let mut j = Judge::new(false, None);
         j.check_ending("signal", 1.0);
         assert!(j.reasons()[0].detail.contains("monitor was stopped"));
+    }
+
+    #[test]
+    fn with_faults_gaps_are_expected_but_disagreeing_counts_and_dropped_rows_are_not() {
+        let gaps = RecordCounts {
+            state_lost: 40,
+            command_lost: 3,
+            ..RecordCounts::default()
+        };
+        let mut j = Judge::new(true, None);
+        j.check_record(&gaps);
+        assert!(j.reasons().is_empty());
+        for (record, detail) in [
+            (
+                RecordCounts {
+                    unaccounted: -5,
+                    ..gaps
+                },
+                "-5 samples the publishers' counts and the reader's disagree on",
+            ),
+            (
+                RecordCounts {
+                    csv_rows_dropped: 7,
+                    ..gaps
+                },
+                "7 CSV rows dropped by a writer that fell behind",
+            ),
+        ] {
+            let mut j = Judge::new(true, None);
+            j.check_record(&record);
+            assert_eq!(j.reasons()[0].kind, Corruption::SamplesLost);
+            assert_eq!(j.reasons()[0].detail, detail);
+        }
+        let mut j = Judge::new(false, None);
+        j.check_record(&RecordCounts {
+            unaccounted: 1,
+            csv_rows_dropped: 2,
+            ..gaps
+        });
+        assert_eq!(
+            j.reasons()[0].detail,
+            "40 states and 3 commands never reached the monitor; 1 samples the publishers' \
+             counts and the reader's disagree on; 2 CSV rows dropped by a writer that fell behind"
+        );
     }
 }

@@ -278,26 +278,29 @@ fn bad_input_fails_before_anything_flies() {
 
 #[test]
 fn an_out_directory_holding_an_earlier_flight_is_refused() {
-    // Its summary would be printed as this flight's, and the monitor would write beside it.
+    // Its summary would be printed as this flight's, and the monitor and the processes would
+    // write beside (or over) the earlier ones' files.
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    std::fs::create_dir(&out).unwrap();
-    std::fs::write(out.join("summary.json"), "{}").unwrap();
     let domain = unique_domain("reusedout");
     let mut p = Processes::default();
-    let mut c = launch(&["--domain", &domain, "--out", out.to_str().unwrap()]);
-    p.spawn("launch", &mut c);
-    let o = p.output("launch", LAUNCH_TIMEOUT);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("holds an earlier flight"),
-        "{}",
-        stderr(&o)
-    );
-    assert_eq!(
-        std::fs::read_dir(&out).unwrap().count(),
-        1,
-        "nothing written"
-    );
+    for earlier in ["summary.json", "controller.log"] {
+        let out = dir.path().join(earlier);
+        std::fs::create_dir(&out).unwrap();
+        std::fs::write(out.join(earlier), "{}").unwrap();
+        let mut c = launch(&["--domain", &domain, "--out", out.to_str().unwrap()]);
+        p.spawn(earlier, &mut c);
+        let o = p.output(earlier, LAUNCH_TIMEOUT);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("holds an earlier flight") && stderr(&o).contains(earlier),
+            "{}",
+            stderr(&o)
+        );
+        assert_eq!(
+            std::fs::read_dir(&out).unwrap().count(),
+            1,
+            "nothing written"
+        );
+    }
     assert_nothing_left(&domain);
 }

@@ -463,6 +463,160 @@ mod tests {
         assert_eq!(seen[0][0], vec![0.0, 0.5]);
     }
 
+    /// A second implementation of the documented update, written from the doc comment of
+    /// [`optimise_from`] on flat arrays: the same ChaCha8 stream drawn in the documented order
+    /// (positions, then velocities, then `r1, r2` per particle and dimension), the velocity rule,
+    /// its clamp, the absorbing walls, personal bests replaced only by a strictly lower fitness and
+    /// the global best the first among equals. Returns every batch evaluated.
+    fn replay(
+        config: &PsoConfig,
+        bounds: &Bounds,
+        f: fn(&[f64]) -> f64,
+    ) -> (Vec<Vec<Vec<f64>>>, Vec<f64>) {
+        let (n, dims) = (config.particles, bounds.dims());
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let at = |i: usize, d: usize| i * dims + d;
+        let range = |d: usize| bounds.high[d] - bounds.low[d];
+        let mut x = vec![0.0; n * dims];
+        let mut v = vec![0.0; n * dims];
+        for i in 0..n {
+            for d in 0..dims {
+                x[at(i, d)] = bounds.low[d] + range(d) * rng.random::<f64>();
+            }
+        }
+        for i in 0..n {
+            for d in 0..dims {
+                let v_max = config.velocity_fraction * range(d);
+                v[at(i, d)] = v_max * (2.0 * rng.random::<f64>() - 1.0);
+            }
+        }
+        let batch = |x: &[f64]| -> Vec<Vec<f64>> { x.chunks(dims).map(<[f64]>::to_vec).collect() };
+        let mut batches = vec![batch(&x)];
+        let mut best_x = x.clone();
+        let mut best_f: Vec<f64> = batches[0].iter().map(|p| f(p)).collect();
+        let mut gbests = Vec::new();
+        let updates = config.iterations - 1;
+        for k in 0..=updates {
+            let mut g = 0;
+            for i in 1..n {
+                if best_f[i] < best_f[g] {
+                    g = i;
+                }
+            }
+            gbests.push(best_f[g]);
+            if k == updates {
+                break;
+            }
+            let w = config.w_max - (config.w_max - config.w_min) * k as f64 / (updates - 1) as f64;
+            let g_x: Vec<f64> = (0..dims).map(|d| best_x[at(g, d)]).collect();
+            for i in 0..n {
+                for (d, g_d) in g_x.iter().enumerate() {
+                    let (r1, r2) = (rng.random::<f64>(), rng.random::<f64>());
+                    let v_max = config.velocity_fraction * range(d);
+                    let j = at(i, d);
+                    let pull = config.c1 * r1 * (best_x[j] - x[j]) + config.c2 * r2 * (g_d - x[j]);
+                    v[j] = (w * v[j] + pull).clamp(-v_max, v_max);
+                    x[j] += v[j];
+                    if x[j] > bounds.high[d] {
+                        (x[j], v[j]) = (bounds.high[d], 0.0);
+                    } else if x[j] < bounds.low[d] {
+                        (x[j], v[j]) = (bounds.low[d], 0.0);
+                    }
+                }
+            }
+            batches.push(batch(&x));
+            for i in 0..n {
+                let fit = f(&x[i * dims..(i + 1) * dims]);
+                if fit < best_f[i] {
+                    best_f[i] = fit;
+                    best_x[i * dims..(i + 1) * dims].copy_from_slice(&x[i * dims..(i + 1) * dims]);
+                }
+            }
+        }
+        (batches, gbests)
+    }
+
+    /// Plateaus: most particles tie, so the tie rules (a personal best moves only on a strictly
+    /// lower fitness, the global best is the first among equals) decide where the swarm goes.
+    fn terraces(x: &[f64]) -> f64 {
+        (4.0 * x[0].abs()).floor() + x[1].floor()
+    }
+
+    #[test]
+    fn the_swarm_moves_exactly_as_a_second_implementation_of_its_rule() {
+        let config = PsoConfig {
+            particles: 6,
+            iterations: 12,
+            w_max: 0.9,
+            w_min: 0.3,
+            c1: 1.3,
+            c2: 2.1,
+            velocity_fraction: 0.35,
+            seed: 11,
+        };
+        let bounds = Bounds {
+            low: vec![-1.0, 0.0],
+            high: vec![1.0, 10.0],
+        };
+        let mut seen = Vec::new();
+        let mut f = terraces;
+        let result = optimise(&config, &bounds, &mut Capture(&mut seen, &mut f), |_| {}).unwrap();
+        let (expected, gbests) = replay(&config, &bounds, terraces);
+        assert_eq!(seen.len(), expected.len());
+        for (k, (got, want)) in seen.iter().zip(&expected).enumerate() {
+            for (i, (p, q)) in got.iter().zip(want).enumerate() {
+                for d in 0..2 {
+                    assert!(
+                        (p[d] - q[d]).abs() < 1e-12,
+                        "batch {k}, particle {i}, dimension {d}: {} against {}",
+                        p[d],
+                        q[d]
+                    );
+                }
+            }
+        }
+        let history: Vec<f64> = result.history.iter().map(|s| s.gbest).collect();
+        assert_eq!(history, gbests);
+        // The run must exercise what it pins: walls hit, ties on the plateaus, progress.
+        let on_a_wall = seen.iter().flatten().filter(|p| {
+            p.iter()
+                .any(|&c| c == -1.0 || c == 1.0 || c == 0.0 || c == 10.0)
+        });
+        assert!(on_a_wall.count() > 3);
+        let first: Vec<f64> = seen[0].iter().map(|p| terraces(p)).collect();
+        assert!(
+            (1..first.len()).any(|i| first[..i].contains(&first[i])),
+            "{first:?}"
+        );
+        assert!(gbests.last() < gbests.first(), "{gbests:?}");
+    }
+
+    #[test]
+    fn the_history_counts_iterations_evaluations_and_the_swarms_spread() {
+        let config = PsoConfig {
+            particles: 4,
+            iterations: 3,
+            ..PsoConfig::paper(5)
+        };
+        let mut seen = Vec::new();
+        let mut f = |x: &[f64]| sphere(x);
+        let result = optimise(
+            &config,
+            &Bounds::uniform(3, -2.0, 2.0),
+            &mut Capture(&mut seen, &mut f),
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(result.evaluations, 12);
+        for (k, (stats, batch)) in result.history.iter().zip(&seen).enumerate() {
+            let fit: Vec<f64> = batch.iter().map(|p| sphere(p)).collect();
+            assert_eq!(stats.iteration, k + 1);
+            assert_eq!(stats.evaluations, 4 * (k as u64 + 1));
+            assert!((stats.mean - fit.iter().sum::<f64>() / 4.0).abs() < 1e-12);
+            assert_eq!(stats.worst, fit.iter().cloned().fold(f64::MIN, f64::max));
+        }
+    }
+
     #[test]
     fn inertia_falls_linearly_from_w_max_to_w_min() {
         let c = PsoConfig::paper(0);

@@ -52,10 +52,7 @@ pub struct Finished {
 /// The directory a monitor writes to: `out`, or, when a monitor before it (killed and restarted)
 /// left files there, a new `out/attach-<n>/`, so that no file set is overwritten.
 fn file_set(out: &Path) -> PathBuf {
-    if !["samples.csv", "flight.mcap", "summary.json"]
-        .iter()
-        .any(|f| out.join(f).exists())
-    {
+    if !monitor::FLIGHT_RECORD.iter().any(|f| out.join(f).exists()) {
         return out.to_path_buf();
     }
     (2..)

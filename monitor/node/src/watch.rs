@@ -6,7 +6,7 @@ use bus::payload::{loop_flags, state_flags};
 use bus::{CommandSample, Domain, StateSample, Watcher};
 
 use monitor::events::{Event, EventKind, mode_name};
-use monitor::verdict::{Corruption, Judge, verdict_name};
+use monitor::verdict::{Corruption, Judge, RecordCounts, verdict_name};
 use monitor::{
     Histograms, LiveSummary, Recorded, Recorder, SCHEMA, SequenceAccount, Summary, Tracker,
     wake_latency_ns,
@@ -348,10 +348,12 @@ impl Watch {
         let mut judge = self.judge.clone();
         judge.check_miss_rate(miss_rate);
         judge.check_ending(ended_by, last.header.sim_time_s);
-        // With faults injected, a monitor frozen past its queue loses samples by design.
-        if !judge.expect_faults {
-            judge.check_losses(state.lost, command.lost);
-        }
+        judge.check_record(&RecordCounts {
+            state_lost: state.lost,
+            command_lost: command.lost,
+            unaccounted: state.unaccounted() + command.unaccounted(),
+            csv_rows_dropped,
+        });
         let filled = self.unknown_next.min(self.unknown_command_runs.len());
         if let Some(run) = self.unknown_command_runs[..filled]
             .iter()
