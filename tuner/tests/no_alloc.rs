@@ -1,34 +1,19 @@
 //! The hot loops allocate nothing: plant step, controller update and the whole offline episode
 //! are run under a global allocator that counts.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use controller::{AnyController, ControlInput, Controller, ControllerKind, Gains, Trajectory};
 use plant::Plant;
 use scenario::Scenario;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// Counted per thread: the test harness's own thread may allocate while the loop runs (4
+// allocations were counted once, process-wide, on a loaded machine).
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: rt::CountingAllocator = rt::CountingAllocator;
 
-fn allocations_during(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+fn allocations_during(f: impl FnOnce()) -> u64 {
+    let before = rt::allocations();
     f();
-    ALLOCATIONS.load(Ordering::SeqCst) - before
+    rt::allocations() - before
 }
 
 // One test function so that no other test thread allocates while we count.
@@ -88,7 +73,7 @@ fn plant_step_controller_update_and_episode_do_not_allocate() {
             });
             assert_eq!(
                 n,
-                2 * samples,
+                2 * samples as u64,
                 "{n} allocations for {samples} states and commands"
             );
         }
