@@ -18,7 +18,7 @@ command -v cargo-mutants >/dev/null || cargo install --locked cargo-mutants
 declare -A files=(
   [laws]="controller/src/astsmc.rs controller/src/bsmc.rs controller/src/pid.rs controller/src/super_twisting.rs controller/src/model.rs"
   [model]="plant/src/dynamics.rs plant/src/mixer.rs plant/src/plant.rs"
-  [scoring]="metrics/src/lib.rs tuner/src/fitness.rs tuner/src/pso.rs"
+  [scoring]="metrics/src/lib.rs tuner/src/fitness.rs tuner/pso/src/lib.rs"
   [kinematics]="plant/src/attitude.rs"
   [failsafe]="plant/src/failsafe.rs"
 )

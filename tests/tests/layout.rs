@@ -7,19 +7,27 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use std::process::Command;
 
-const PURE_CRATES: [&str; 5] = ["plant", "controller", "scenario", "metrics", "runner"];
+const PURE_CRATES: [&str; 6] = [
+    "plant",
+    "controller",
+    "scenario",
+    "metrics",
+    "runner",
+    "pso",
+];
 
-const FORBIDDEN: [&str; 9] = [
+const FORBIDDEN: [&str; 7] = [
     "iceoryx2",
     "bus",
     "rt",
     "supervisor",
     "clap",
     "plotters",
-    "rand",
-    "rand_chacha",
     "libc",
 ];
+
+/// The Monte-Carlo generator: the swarm draws its own numbers, the model crates none.
+const RANDOM: [&str; 2] = ["rand", "rand_chacha"];
 
 /// Every package below the plant today (13 of nalgebra, 15 of toml, serde and thiserror with
 /// their derives, and scenario): a new dependency of the model is a decision that updates this
@@ -54,8 +62,11 @@ fn dependencies_of(krate: &str) -> BTreeSet<String> {
 fn the_model_and_the_laws_pull_no_transport_process_or_plotting_crate() {
     for krate in PURE_CRATES {
         let deps = dependencies_of(krate);
+        let random = if krate == "pso" { &[][..] } else { &RANDOM[..] };
         let found: Vec<&str> = FORBIDDEN
-            .into_iter()
+            .iter()
+            .chain(random)
+            .copied()
             .filter(|name| deps.contains(*name))
             .collect();
         assert!(found.is_empty(), "{krate} depends on {found:?}");

@@ -18,10 +18,11 @@ pub mod output;
 pub mod paper;
 pub mod paper_gains;
 pub mod pipeline;
-pub mod pso;
 pub mod report;
 pub mod robust;
 pub mod scenarios;
 pub mod tune;
 
 pub use error::TunerError;
+/// The swarm (its own crate: no flight in it, so its tests and its mutants build in seconds).
+pub use pso;

@@ -1,7 +1,10 @@
 //! Global-best particle swarm optimisation with a linearly decreasing inertia weight
 //! (Shi & Eberhart, "Empirical study of particle swarm optimization", CEC 1999).
 //!
-//! Determinism: every random number is drawn by this module, on the calling thread, from one
+//! The optimiser knows nothing of quadrotors: `tuner` gives it a box of gains and a
+//! [`BatchEvaluator`] that flies them.
+//!
+//! Determinism: every random number is drawn by this crate, on the calling thread, from one
 //! ChaCha8 stream seeded with [`PsoConfig::seed`], in a fixed order (particle by particle,
 //! dimension by dimension). Evaluations are pure functions of the position and come back in
 //! particle order whoever computes them (threads, worker processes, the pipeline), and ties go
