@@ -99,6 +99,25 @@ fn compare_writes_our_table_beside_the_papers() {
         assert!(out.join(format!("{scenario}-tracking.png")).exists());
         assert!(out.join(format!("{scenario}-inputs.svg")).exists());
     }
+    // docs/model.md quotes the table of which vehicle Table VII was flown on: it is this run's.
+    let docs =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/model.md")).unwrap();
+    let quoted: Vec<&str> = docs
+        .lines()
+        .skip_while(|l| !l.starts_with("| ASTSMC figure | Table VII |"))
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert_eq!(
+        quoted.len(),
+        5,
+        "header, rule and three rows in docs/model.md"
+    );
+    for row in quoted {
+        assert!(
+            md.contains(row),
+            "docs/model.md quotes `{row}`, not in:\n{md}"
+        );
+    }
     // Every episode completes: the three controllers on each built-in scenario. The outcome row
     // is `| scenario | outcome | ASTSMC | paper | BSMC | paper | PID | paper |`.
     let outcomes: Vec<&str> = md.lines().filter(|l| l.contains("| outcome |")).collect();

@@ -541,8 +541,9 @@ mod tests {
 
     /// Plateaus: most particles tie, so the tie rules (a personal best moves only on a strictly
     /// lower fitness, the global best is the first among equals) decide where the swarm goes.
+    /// Lowest on the high wall of `x[0]` and the low wall of `x[1]`, so the swarm crosses both.
     fn terraces(x: &[f64]) -> f64 {
-        (4.0 * x[0].abs()).floor() + x[1].floor()
+        (4.0 * (1.0 - x[0])).floor() + x[1].floor()
     }
 
     #[test]
@@ -580,12 +581,11 @@ mod tests {
         }
         let history: Vec<f64> = result.history.iter().map(|s| s.gbest).collect();
         assert_eq!(history, gbests);
-        // The run must exercise what it pins: walls hit, ties on the plateaus, progress.
-        let on_a_wall = seen.iter().flatten().filter(|p| {
-            p.iter()
-                .any(|&c| c == -1.0 || c == 1.0 || c == 0.0 || c == 10.0)
-        });
-        assert!(on_a_wall.count() > 3);
+        // The run must exercise what it pins: both kinds of wall hit, ties on the plateaus,
+        // progress.
+        let positions = || seen.iter().flatten();
+        assert!(positions().filter(|p| p[0] == bounds.high[0]).count() > 3);
+        assert!(positions().filter(|p| p[1] == bounds.low[1]).count() > 3);
         let first: Vec<f64> = seen[0].iter().map(|p| terraces(p)).collect();
         assert!(
             (1..first.len()).any(|i| first[..i].contains(&first[i])),
