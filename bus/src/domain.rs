@@ -36,6 +36,10 @@ pub enum Topic {
     Fitness,
 }
 
+/// The most worker processes one tuner run can have: each publishes on `fitness` and reads `job`
+/// and `candidates`, whose services admit 8 readers. `tuner pso --workers` is bounded by it.
+pub const MAX_WORKERS: usize = 6;
+
 impl Topic {
     /// How many publishers the topic admits at once. The loop's topics have one sender each,
     /// and admit only it: a second process publishing states or commands is refused, not mixed
@@ -43,6 +47,8 @@ impl Topic {
     pub fn max_publishers(self) -> usize {
         match self {
             Topic::State | Topic::Command => 1,
+            // Every worker answers on it.
+            Topic::Fitness => MAX_WORKERS + 2,
             _ => 2,
         }
     }

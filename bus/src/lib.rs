@@ -24,7 +24,7 @@ pub mod wait;
 pub mod watch;
 
 pub use convert::{kind_from_wire, kind_to_wire, mode_from_wire, mode_to_wire};
-pub use domain::{DEFAULT_DOMAIN, Domain, PREFIX_END, PREFIX_START, Topic};
+pub use domain::{DEFAULT_DOMAIN, Domain, MAX_WORKERS, PREFIX_END, PREFIX_START, Topic};
 pub use error::BusError;
 pub use open::{Bus, Depth, Inbox, Outbox, Payload};
 pub use payload::{CommandSample, StateSample};

@@ -285,7 +285,7 @@ impl Bus {
             self.node
                 .service_builder(&service_name)
                 .event()
-                .max_notifiers(MAX_PUBLISHERS + 2)
+                .max_notifiers(topic.max_publishers().max(MAX_PUBLISHERS) + 2)
                 .max_listeners(MAX_SUBSCRIBERS)
                 .max_nodes(MAX_NODES)
                 .event_id_max_value(event_id::MAX)

@@ -76,6 +76,8 @@ pub enum LaunchError {
         path.display()
     )]
     OutUsed { path: PathBuf, file: &'static str },
+    #[error("--out {}: another launch is writing into it; give a new directory", path.display())]
+    OutTaken { path: PathBuf },
     #[error("domain `{domain}` has live iceoryx2 nodes ({nodes}); pick another with --domain")]
     DomainInUse { domain: String, nodes: String },
     #[error("{} is missing: build it with `cargo build --release --workspace`", path.display())]
@@ -119,7 +121,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
         }
         checked?;
     }
-    prepare_out_dir(&config.out_dir)?;
+    let _out = prepare_out_dir(&config.out_dir)?;
     let _lock = DomainLock::acquire(&config.domain)?;
     let alive = bus::cleanup::alive_node_names(&config.domain).map_err(SupervisorError::from)?;
     if !alive.is_empty() {
@@ -132,7 +134,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     if let Some(dir) = &config.latest_link_in {
         link_latest(dir, &config.out_dir);
     }
-    eprintln!(
+    rt::say!(
         "launch: {}, domain '{}'; output in {}",
         config.description,
         config.domain.name(),
@@ -148,7 +150,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     if let Ok(left) = bus::cleanup::remove_leftovers(&config.domain)
         && !left.remaining_files.is_empty()
     {
-        eprintln!(
+        rt::say!(
             "launch: warning: {} files of domain '{}' were left behind",
             left.remaining_files.len(),
             config.domain.name()
@@ -157,7 +159,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     torn_down?;
     let verdict = verdict?;
     if let Verdict::Failed { reason, .. } = &verdict {
-        eprintln!("launch: {reason}");
+        rt::say!("launch: {reason}");
         for name in ["plant", "controller"] {
             tail(&out.join(format!("{name}.log")), 5);
         }
@@ -303,24 +305,37 @@ fn check(path: &Path, name: &'static str, args: &[String]) -> Result<(), LaunchE
     }
 }
 
-/// Creates `dir` and proves it writable before anything flies; a directory holding an earlier
-/// flight is refused (its summary would be taken for this one's).
-fn prepare_out_dir(dir: &Path) -> Result<(), LaunchError> {
+/// Creates `dir`, takes it for this launch and proves it writable before anything flies. A
+/// directory holding an earlier flight is refused (its summary would be taken for this one's),
+/// and so is one another launch is writing into (on another domain): the kernel's `flock` on the
+/// directory, held until the returned handle drops, decides who has it. A file counts as there
+/// even when it is a link to nothing: the monitor would write through it, outside `dir`.
+fn prepare_out_dir(dir: &Path) -> Result<File, LaunchError> {
     let unwritable = |source| LaunchError::Unwritable {
         path: dir.to_path_buf(),
         source,
     };
+    std::fs::create_dir_all(dir).map_err(unwritable)?;
+    let taken = File::open(dir).map_err(unwritable)?;
+    if rustix::fs::flock(&taken, rustix::fs::FlockOperation::NonBlockingLockExclusive).is_err() {
+        return Err(LaunchError::OutTaken {
+            path: dir.to_path_buf(),
+        });
+    }
     let flown = monitor::FLIGHT_RECORD.iter().chain(&PROCESS_LOGS);
-    if let Some(&file) = flown.into_iter().find(|f| dir.join(f).exists()) {
+    if let Some(&file) = flown
+        .into_iter()
+        .find(|f| dir.join(f).symlink_metadata().is_ok())
+    {
         return Err(LaunchError::OutUsed {
             path: dir.to_path_buf(),
             file,
         });
     }
-    std::fs::create_dir_all(dir).map_err(unwritable)?;
     let probe = dir.join(".write-test");
     File::create(&probe).map_err(unwritable)?;
-    std::fs::remove_file(&probe).map_err(unwritable)
+    std::fs::remove_file(&probe).map_err(unwritable)?;
+    Ok(taken)
 }
 
 /// The processes' own output, which the launch writes beside the monitor's record.
@@ -357,7 +372,7 @@ fn tail(path: &Path, lines: usize) {
     if let Ok(text) = std::fs::read_to_string(path) {
         let all: Vec<&str> = text.lines().collect();
         for line in &all[all.len().saturating_sub(lines)..] {
-            eprintln!(
+            rt::say!(
                 "  {}: {line}",
                 path.file_stem().unwrap_or_default().display()
             );

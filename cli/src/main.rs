@@ -89,28 +89,28 @@ fn main() -> ExitCode {
     let stop = match Stop::install() {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("launch: cannot handle signals: {e}");
+            rt::say!("launch: cannot handle signals: {e}");
             return ExitCode::FAILURE;
         }
     };
     let config = match configure(args) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("launch: {e}");
+            rt::say!("launch: {e}");
             return ExitCode::from(2);
         }
     };
     match launch(&config, &stop) {
         Ok(Verdict::Clean) => {
             match std::fs::read_to_string(config.out_dir.join("summary.txt")) {
-                Ok(summary) => print!("{summary}"),
-                Err(e) => eprintln!("launch: no summary.txt: {e}"),
+                Ok(summary) => rt::show!("{summary}"),
+                Err(e) => rt::say!("launch: no summary.txt: {e}"),
             }
             ExitCode::SUCCESS
         }
         Ok(v) => {
             if v == Verdict::Interrupted {
-                eprintln!("launch: interrupted");
+                rt::say!("launch: interrupted");
                 if config.latest_link_in.is_some() {
                     // Interrupted during the checks: the default directory is still empty.
                     let _ = std::fs::remove_dir(&config.out_dir);
@@ -119,7 +119,7 @@ fn main() -> ExitCode {
             ExitCode::from(v.exit_code())
         }
         Err(e) => {
-            eprintln!("launch: {e}");
+            rt::say!("launch: {e}");
             if config.latest_link_in.is_some() {
                 // The default directory made for a flight that never started (only if empty).
                 let _ = std::fs::remove_dir(&config.out_dir);

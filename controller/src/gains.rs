@@ -147,11 +147,7 @@ impl Gains {
                 });
             }
             (_, Some(path)) => {
-                let text =
-                    std::fs::read_to_string(Path::new(path)).map_err(|source| ConfigError::Io {
-                        path: path.into(),
-                        source,
-                    })?;
+                let text = scenario::read_config_file(Path::new(path))?;
                 Gains::from_toml(&text, path)?
             }
         };

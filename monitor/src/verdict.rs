@@ -61,6 +61,7 @@ pub struct RecordCounts {
     pub command_lost: u64,
     /// `published - received - lost`, both topics.
     pub unaccounted: i64,
+    /// Rows the recorder dropped, whichever files it writes (`summary.json`'s name).
     pub csv_rows_dropped: u64,
 }
 
@@ -155,7 +156,7 @@ impl Judge {
             }
             if record.csv_rows_dropped > 0 {
                 holes.push(format!(
-                    "{} CSV rows dropped by a writer that fell behind",
+                    "{} rows of the flight log (flight.mcap, samples.csv) dropped by a writer that fell behind",
                     record.csv_rows_dropped
                 ));
             }
@@ -265,7 +266,7 @@ mod tests {
                     csv_rows_dropped: 7,
                     ..gaps
                 },
-                "7 CSV rows dropped by a writer that fell behind",
+                "7 rows of the flight log (flight.mcap, samples.csv) dropped by a writer that fell behind",
             ),
         ] {
             let mut j = Judge::new(true, None);
@@ -282,7 +283,8 @@ mod tests {
         assert_eq!(
             j.reasons()[0].detail,
             "40 states and 3 commands never reached the monitor; 1 samples the publishers' \
-             counts and the reader's disagree on; 2 CSV rows dropped by a writer that fell behind"
+             counts and the reader's disagree on; 2 rows of the flight log (flight.mcap, \
+             samples.csv) dropped by a writer that fell behind"
         );
     }
 }

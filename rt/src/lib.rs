@@ -46,3 +46,22 @@ pub use sched::{
 pub use spin::{
     LatenessQuantile, PreciseSleeper, SPIN_CAP_NS, realtime, spin_pause, spin_until_ns,
 };
+
+/// `eprintln!` that never panics: a process whose stderr was closed (a pipe into `head`, a full
+/// disk) keeps flying and still exits with its verdict; the line is lost, not the flight.
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
+/// `print!` that never panics, for the same reason as [`say!`].
+#[macro_export]
+macro_rules! show {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}

@@ -12,7 +12,7 @@ pub fn enter_loop(
     let stop = stop_on_signals();
     let (guard, warnings) = options.apply();
     for warning in warnings {
-        eprintln!("{name}: warning: {warning}");
+        crate::say!("{name}: warning: {warning}");
     }
     (guard, stop)
 }
@@ -33,7 +33,7 @@ pub fn loop_process_main<C, E: std::fmt::Display>(
     let config = match config {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("{name}: {e}");
+            crate::say!("{name}: {e}");
             return ExitCode::from(2);
         }
     };
@@ -43,11 +43,11 @@ pub fn loop_process_main<C, E: std::fmt::Display>(
     let (_guard, stop) = enter_loop(name, &options(&config));
     match run(&config, &stop) {
         Ok(summary) => {
-            eprintln!("{name}: {summary}");
+            crate::say!("{name}: {summary}");
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("{name}: {e}");
+            crate::say!("{name}: {e}");
             ExitCode::FAILURE
         }
     }

@@ -30,5 +30,5 @@ pub use monte_carlo::{Interval, MonteCarlo, Stream};
 pub use ranges::Range;
 pub use reference::ReferenceSpec;
 pub use scenario::{BUILTIN_NAMES, InitialState, Scenario, Variation};
-pub use validate::{Check, Validate, parse_validated};
+pub use validate::{Check, Validate, parse_validated, read_config_file};
 pub use vehicle::{DragModel, TranslationalDrag, VehicleParams};

@@ -70,10 +70,7 @@ impl MonteCarlo {
         if name_or_path == "monte-carlo" {
             return Ok(MonteCarlo::shipped());
         }
-        let text = std::fs::read_to_string(name_or_path).map_err(|source| ConfigError::Io {
-            path: name_or_path.into(),
-            source,
-        })?;
+        let text = crate::read_config_file(name_or_path.as_ref())?;
         MonteCarlo::from_toml(&text, name_or_path)
     }
 

@@ -107,10 +107,7 @@ impl Scenario {
         if path.extension().is_none_or(|e| e != "toml") && !path.exists() {
             return Scenario::builtin(name_or_path);
         }
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::read_config_file(path)?;
         Scenario::from_toml(&text, &path.display().to_string())
     }
 

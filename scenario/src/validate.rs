@@ -130,6 +130,24 @@ impl Check {
     }
 }
 
+/// Reads a configuration file (scenario, distribution, gains). Only a regular file: opening a FIFO
+/// would block the launch before anything could interrupt it, and a device or a directory holds
+/// no configuration.
+pub fn read_config_file(path: &std::path::Path) -> Result<String, ConfigError> {
+    let io = |source| ConfigError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        )));
+    }
+    std::fs::read_to_string(path).map_err(io)
+}
+
 /// Parses TOML into `T` and validates it; parse errors keep the parser's message, which names the
 /// unknown, missing or mistyped field and its line.
 pub fn parse_validated<T>(text: &str, origin: &str) -> Result<T, ConfigError>

@@ -376,3 +376,22 @@ fn every_real_quadrotor_from_a_crazyflie_to_100_kg_is_accepted() {
     heavy.variation.mass_kg = 150.0;
     check(&heavy).unwrap();
 }
+
+#[test]
+fn only_a_regular_file_is_read_so_a_fifo_cannot_block_the_launch() {
+    let dir = std::env::temp_dir().join(format!("scenario-fifo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fifo = dir.join("fifo.toml");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    // Opening the FIFO would block until a writer came: none ever does.
+    let fifo_err = Scenario::load(fifo.to_str().unwrap()).unwrap_err();
+    let dir_err = Scenario::load(dir.join(".").to_str().unwrap()).unwrap_err();
+    std::fs::remove_dir_all(&dir).unwrap();
+    for err in [fifo_err, dir_err] {
+        assert!(err.to_string().contains("not a regular file"), "{err}");
+    }
+}

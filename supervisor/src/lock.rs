@@ -22,8 +22,11 @@ pub struct DomainLock {
 impl DomainLock {
     /// Where the lock of `domain` lives: beside iceoryx2's own files, one name per domain (no
     /// domain's lock file name is a prefix of another's: the name ends in `.lock`).
+    ///
+    /// Fixed, not `TMPDIR`'s: iceoryx2's paths do not follow `TMPDIR` either, and two launches
+    /// with different ones would each take a lock of their own on one domain.
     pub fn path(domain: &Domain) -> PathBuf {
-        std::env::temp_dir().join(format!("quadloop-{}.lock", domain.name()))
+        PathBuf::from(format!("/tmp/quadloop-{}.lock", domain.name()))
     }
 
     /// Takes the lock of `domain`, or fails at once naming the pid that holds it.
@@ -36,8 +39,20 @@ impl DomainLock {
             .create(true)
             .truncate(false)
             .mode(0o600)
+            // /tmp is everyone's: a link planted at the lock's name must not make the launch
+            // truncate the file it points to, and a file planted there is not ours to trust.
+            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
             .open(&path)
-            .map_err(io("opening"))?;
+            .map_err(io("opening (not following a symbolic link)"))?;
+        let owner = rustix::fs::fstat(&file)
+            .map_err(|e| SupervisorError::io(format!("reading {}", path.display()))(e.into()))?
+            .st_uid;
+        if owner != rustix::process::geteuid().as_raw() {
+            return Err(SupervisorError::io(format!(
+                "opening {}: owned by uid {owner}, not by this user",
+                path.display()
+            ))(std::io::ErrorKind::PermissionDenied.into()));
+        }
         if rustix::fs::flock(&file, FlockOperation::NonBlockingLockExclusive).is_err() {
             let mut holder = String::new();
             let _ = file.read_to_string(&mut holder);
@@ -84,5 +99,24 @@ mod tests {
         for p in paths {
             let _ = std::fs::remove_file(p);
         }
+    }
+
+    #[test]
+    fn a_link_planted_at_the_locks_name_is_refused_and_its_target_untouched() {
+        let domain = Domain::new(&format!("locklink{}", std::process::id())).unwrap();
+        let dir = std::env::temp_dir().join(format!("locklink-victim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let victim = dir.join("victim.txt");
+        std::fs::write(&victim, "IMPORTANT\n").unwrap();
+        let path = DomainLock::path(&domain);
+        let _ = std::fs::remove_file(&path);
+        std::os::unix::fs::symlink(&victim, &path).unwrap();
+        let refused = DomainLock::acquire(&domain);
+        let target = std::fs::read_to_string(&victim).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let _ = std::fs::remove_dir_all(&dir);
+        let err = refused.expect_err("a planted link is not a lock");
+        assert!(err.to_string().contains("symbolic link"), "{err}");
+        assert_eq!(target, "IMPORTANT\n");
     }
 }

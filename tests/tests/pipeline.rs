@@ -283,10 +283,16 @@ fn an_out_directory_holding_an_earlier_flight_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let domain = unique_domain("reusedout");
     let mut p = Processes::default();
-    for earlier in ["summary.json", "controller.log"] {
+    for earlier in ["summary.json", "controller.log", "samples.csv"] {
         let out = dir.path().join(earlier);
         std::fs::create_dir(&out).unwrap();
-        std::fs::write(out.join(earlier), "{}").unwrap();
+        if earlier == "samples.csv" {
+            // A link to nothing: the monitor would write through it, outside --out.
+            std::os::unix::fs::symlink(dir.path().join("elsewhere.csv"), out.join(earlier))
+                .unwrap();
+        } else {
+            std::fs::write(out.join(earlier), "{}").unwrap();
+        }
         let mut c = launch(&["--domain", &domain, "--out", out.to_str().unwrap()]);
         p.spawn(earlier, &mut c);
         let o = p.output(earlier, LAUNCH_TIMEOUT);
@@ -302,5 +308,35 @@ fn an_out_directory_holding_an_earlier_flight_is_refused() {
             "nothing written"
         );
     }
+    assert_nothing_left(&domain);
+}
+
+#[test]
+fn an_out_directory_another_launch_is_writing_into_is_refused() {
+    // Two launches on two domains, one --out: the second would write over the first's logs and
+    // print its summary as its own. The kernel's lock on the directory decides; here the test
+    // holds it, as a first launch would.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("shared");
+    std::fs::create_dir(&out).unwrap();
+    let held = std::fs::File::open(&out).unwrap();
+    rustix::fs::flock(&held, rustix::fs::FlockOperation::NonBlockingLockExclusive).unwrap();
+    let domain = unique_domain("takenout");
+    let mut p = Processes::default();
+    let mut c = launch(&["--domain", &domain, "--out", out.to_str().unwrap()]);
+    p.spawn("launch", &mut c);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("another launch is writing into it"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_dir(&out).unwrap().count(),
+        0,
+        "nothing written"
+    );
+    drop(held);
     assert_nothing_left(&domain);
 }

@@ -111,11 +111,11 @@ struct PsoArgs {
     #[arg(long, default_value_t = 0.0)]
     effort_weight: f64,
     /// Run once per swarm size (e.g. 15,30,45,60,75) and print the layout of Tables I and II.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10_000))]
     sweep: Vec<usize>,
     /// Evaluate on this many `tuner worker` processes started for the run (0: on this
-    /// process's threads).
-    #[arg(long, default_value_t = 0)]
+    /// process's threads; at most 6, what the bus's topics admit).
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=bus::MAX_WORKERS as u64))]
     workers: usize,
     /// Evaluate on the `tuner worker` processes already running on --domain.
     #[arg(long, conflicts_with = "workers")]
@@ -174,10 +174,12 @@ struct RobustArgs {
 /// The swarm of `pso` and `robust`: the paper's PSO but for its size, length and seed.
 #[derive(clap::Args)]
 struct SwarmArgs {
-    #[arg(long, default_value_t = 15)]
+    /// Particles in the swarm (1 to 10 000).
+    #[arg(long, default_value_t = 15, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10_000))]
     particles: usize,
-    /// Iterations, the evaluation of the initial swarm included (particles x iterations episodes).
-    #[arg(long, default_value_t = 100)]
+    /// Iterations, the evaluation of the initial swarm included (particles x iterations episodes;
+    /// 1 to 100 000).
+    #[arg(long, default_value_t = 100, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     iterations: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -268,12 +270,6 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                 "is `{}`, but the PSO tunes the ASTSMC's sliding surfaces (the paper's Tables I-V)",
                 args.controller
             ),
-        ));
-    }
-    if args.swarm.particles == 0 || args.swarm.iterations == 0 || args.sweep.contains(&0) {
-        return Err(invalid(
-            "--particles/--iterations/--sweep",
-            "must be at least 1".into(),
         ));
     }
     if !(args.effort_weight.is_finite() && args.effort_weight >= 0.0) {
@@ -432,12 +428,6 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
 }
 
 fn robust(args: RobustArgs) -> Result<(), TunerError> {
-    if args.swarm.particles == 0 || args.swarm.iterations == 0 {
-        return Err(invalid(
-            "--particles/--iterations",
-            "must be at least 1".into(),
-        ));
-    }
     if args.draws == 0 || args.held_out == 0 {
         return Err(invalid("--draws/--held-out", "must be at least 1".into()));
     }

@@ -329,3 +329,45 @@ fn bad_scenario_sets_and_distributions_exit_2_naming_the_field() {
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// Every worker the tuner starts takes part, up to the most the bus admits
+/// (`bus::MAX_WORKERS`); more is refused before any process starts. (Before, the topics admitted
+/// two answering workers: a third failed on its own and the run went on without it, exit 0.)
+#[test]
+fn every_worker_started_evaluates_and_too_many_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let workers = bus::MAX_WORKERS.to_string();
+    let out = dir.path().join("many");
+    let o = tuner(
+        &[
+            "pso",
+            "--particles",
+            "12",
+            "--iterations",
+            "2",
+            "--workers",
+            &workers,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    let serving: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("worker-") && l.ends_with("candidates evaluated"))
+        .collect();
+    assert_eq!(serving.len(), bus::MAX_WORKERS, "{err}");
+    for line in serving {
+        let n: u64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+        assert!(n > 0, "{line}");
+    }
+    assert!(!err.contains("sent again"), "{err}");
+
+    let too_many = (bus::MAX_WORKERS + 1).to_string();
+    let o = tuner(&["pso", "--workers", &too_many], dir.path());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--workers"), "{}", stderr(&o));
+    assert!(!dir.path().join("runs").exists(), "nothing written");
+}

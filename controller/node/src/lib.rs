@@ -114,7 +114,7 @@ impl LiveGains {
             Ok(gains) => {
                 *controller = AnyController::new(&gains, &scenario.vehicle);
                 self.id = sample.id;
-                eprintln!(
+                rt::say!(
                     "controller: flying gains {} from the gains topic",
                     sample.id
                 );
@@ -122,9 +122,10 @@ impl LiveGains {
             }
             Err(reason) => {
                 self.rejected = sample.id;
-                eprintln!(
+                rt::say!(
                     "controller: rejected gains {}: {reason}; keeping gains {}",
-                    sample.id, self.id
+                    sample.id,
+                    self.id
                 );
                 false
             }
@@ -170,7 +171,7 @@ pub fn run(
         let Some(state) = waiter.wait(&states, rt::now_ns() + IDLE_CHECK_NS, newer)? else {
             // Nothing new: no command is computed on old data. Say so once per outage.
             if let Some(silent) = stale.notice(rt::now_ns()) {
-                eprintln!(
+                rt::say!(
                     "controller: no fresh state for {} ms; publishing nothing until the plant is back",
                     silent / 1_000_000
                 );
@@ -179,7 +180,7 @@ pub fn run(
         };
         if !state.is_finite() {
             if refused != Some(state.header.run_id) {
-                eprintln!(
+                rt::say!(
                     "controller: state {} holds a non-finite value; publishing nothing for it",
                     state.header.seq
                 );
@@ -208,7 +209,7 @@ pub fn run(
         // and adaptive gains from their initial values, as for a new run.
         let resumed = stale.arrived(rt::now_ns());
         if let Some(gap) = resumed {
-            eprintln!(
+            rt::say!(
                 "controller: fresh states again after {} ms; restarting from the initial controller state",
                 gap / 1_000_000
             );
@@ -321,7 +322,7 @@ fn await_gains(
             return Ok(());
         }
         if rt::now_ns() >= deadline {
-            eprintln!(
+            rt::say!(
                 "controller: the run asks for gains {id}, which never came; keeping gains {}",
                 live.id
             );

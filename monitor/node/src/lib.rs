@@ -52,7 +52,10 @@ pub struct Finished {
 /// The directory a monitor writes to: `out`, or, when a monitor before it (killed and restarted)
 /// left files there, a new `out/attach-<n>/`, so that no file set is overwritten.
 fn file_set(out: &Path) -> PathBuf {
-    if !monitor::FLIGHT_RECORD.iter().any(|f| out.join(f).exists()) {
+    if !monitor::FLIGHT_RECORD
+        .iter()
+        .any(|f| out.join(f).symlink_metadata().is_ok())
+    {
         return out.to_path_buf();
     }
     (2..)
@@ -78,7 +81,7 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     let live = match &config.foxglove {
         Some(addr) => {
             let server = LiveServer::start(addr)?;
-            eprintln!("monitor: live view on ws://{}", server.addr());
+            rt::say!("monitor: live view on ws://{}", server.addr());
             Some(server)
         }
         None => None,

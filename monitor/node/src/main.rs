@@ -50,7 +50,7 @@ fn main() -> ExitCode {
     let domain = match Domain::new(&cli.domain) {
         Ok(d) => d,
         Err(e) => {
-            eprintln!("monitor: --domain: {e}");
+            rt::say!("monitor: --domain: {e}");
             return ExitCode::from(2);
         }
     };
@@ -58,7 +58,7 @@ fn main() -> ExitCode {
         return cleanup(&domain);
     }
     if !(cli.status_every.is_finite() && cli.status_every >= 0.0) {
-        eprintln!(
+        rt::say!(
             "monitor: --status-every must be >= 0, got {}",
             cli.status_every
         );
@@ -73,13 +73,13 @@ fn main() -> ExitCode {
     if let Some(r) = cli.max_miss_rate
         && !(0.0..=1.0).contains(&r)
     {
-        eprintln!("monitor: --max-miss-rate must be within 0..=1, got {r}");
+        rt::say!("monitor: --max-miss-rate must be within 0..=1, got {r}");
         return ExitCode::from(2);
     }
     if let Some(addr) = &cli.foxglove
         && let Err(e) = addr.to_socket_addrs()
     {
-        eprintln!("monitor: --foxglove {addr}: {e}");
+        rt::say!("monitor: --foxglove {addr}: {e}");
         return ExitCode::from(2);
     }
     if cli.check {
@@ -97,22 +97,22 @@ fn main() -> ExitCode {
     };
     match node::run(&config, &stop) {
         Ok(finished) => {
-            print!("{}", monitor::report::summary_table(&finished.summary));
-            eprintln!(
+            rt::show!("{}", monitor::report::summary_table(&finished.summary));
+            rt::say!(
                 "monitor: wrote {}, peak RSS {:.1} MB",
                 finished.dir.display(),
                 rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6
             );
             let reasons = &finished.summary.reasons;
             for r in reasons {
-                eprintln!("monitor: corrupted flight: {:?}: {}", r.kind, r.detail);
+                rt::say!("monitor: corrupted flight: {:?}: {}", r.kind, r.detail);
             }
             reasons
                 .first()
                 .map_or(ExitCode::SUCCESS, |r| ExitCode::from(r.kind.exit_code()))
         }
         Err(e) => {
-            eprintln!("monitor: {e}");
+            rt::say!("monitor: {e}");
             ExitCode::FAILURE
         }
     }
@@ -123,18 +123,18 @@ fn cleanup(domain: &Domain) -> ExitCode {
         Ok(left) if left.alive_nodes == 0 && left.remaining_files.is_empty() => ExitCode::SUCCESS,
         Ok(left) => {
             if left.alive_nodes > 0 {
-                eprintln!(
+                rt::say!(
                     "monitor: {} node(s) of domain `{domain}` are still alive; nothing removed",
                     left.alive_nodes
                 );
             }
             for f in &left.remaining_files {
-                eprintln!("monitor: left behind: {}", f.display());
+                rt::say!("monitor: left behind: {}", f.display());
             }
             ExitCode::FAILURE
         }
         Err(e) => {
-            eprintln!("monitor: {e}");
+            rt::say!("monitor: {e}");
             ExitCode::FAILURE
         }
     }

@@ -433,7 +433,7 @@ impl Watch {
         let (misses, missed) = self.misses();
         let us = |ns: u64| ns as f64 / 1000.0;
         let (s, c) = (self.states.counts(), self.commands.counts());
-        eprintln!(
+        rt::say!(
             "monitor: t {:6.2} s | rtt p50 {:.1} p99 {:.1} max {:.1} µs | jitter p99 {:.1} µs | misses {} ({:.2} %) | missed ticks {} | lost {}/{} | |e| {:.3} m",
             self.last_state.map_or(0.0, |s| s.header.sim_time_s),
             us(h.latency.value_at_quantile(0.5)),
