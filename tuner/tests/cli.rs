@@ -336,22 +336,13 @@ fn bad_scenario_sets_and_distributions_exit_2_naming_the_field() {
 #[test]
 fn every_worker_started_evaluates_and_too_many_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let workers = bus::MAX_WORKERS.to_string();
     let out = dir.path().join("many");
-    let o = tuner(
-        &[
-            "pso",
-            "--particles",
-            "12",
-            "--iterations",
-            "2",
-            "--workers",
-            &workers,
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        dir.path(),
+    let args = format!(
+        "pso --particles 12 --iterations 2 --workers {} --out {}",
+        bus::MAX_WORKERS,
+        out.display()
     );
+    let o = tuner(&args.split(' ').collect::<Vec<_>>(), dir.path());
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
     let serving: Vec<&str> = err
