@@ -51,10 +51,9 @@ pub use spin::{
 /// disk) keeps flying and still exits with its verdict; the line is lost, not the flight.
 #[macro_export]
 macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr(), $($arg)*);
-    }};
+    ($($arg:tt)*) => {
+        $crate::write_line(std::io::stderr(), format_args!($($arg)*))
+    };
 }
 
 /// `print!` that never panics, for the same reason as [`say!`].
@@ -64,4 +63,53 @@ macro_rules! show {
         use std::io::Write as _;
         let _ = write!(std::io::stdout(), $($arg)*);
     }};
+}
+
+/// Writes `args` and a newline to `out` in one `write` when the line fits in 1 KiB, without
+/// allocating: the processes of a launch share one stderr, and a line written in pieces
+/// interleaves with another process's. Errors are dropped (see [`say!`]).
+pub fn write_line(mut out: impl std::io::Write, args: std::fmt::Arguments<'_>) {
+    use std::io::Write as _;
+    let mut buf = [0u8; 1024];
+    let mut line = std::io::Cursor::new(&mut buf[..]);
+    if line
+        .write_fmt(args)
+        .and_then(|()| line.write_all(b"\n"))
+        .is_ok()
+    {
+        let n = line.position() as usize;
+        let _ = out.write_all(&buf[..n]);
+    } else {
+        let _ = writeln!(out, "{args}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// Counts the `write` calls it gets.
+    struct Writes(Vec<Vec<u8>>);
+
+    impl std::io::Write for Writes {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.push(buf.to_vec());
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_line_is_one_write_and_a_long_one_is_still_whole() {
+        let mut w = Writes(Vec::new());
+        super::write_line(
+            &mut w,
+            format_args!("worker-{}: {} candidates evaluated", 3, 44),
+        );
+        assert_eq!(w.0, [b"worker-3: 44 candidates evaluated\n".to_vec()]);
+        let long = "x".repeat(3000);
+        let mut w = Writes(Vec::new());
+        super::write_line(&mut w, format_args!("{long}"));
+        assert_eq!(w.0.concat(), format!("{long}\n").into_bytes());
+    }
 }

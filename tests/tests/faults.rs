@@ -16,15 +16,21 @@ const PERIOD_S: f64 = 0.002;
 /// The plant's default `--command-timeout-ms`.
 const COMMAND_TIMEOUT_S: f64 = 0.25;
 
-/// A trial with `faults` faults, the first 2 s into the flight, then one every 1.5 s.
+/// Tracking must be back within this long after a restart ("normal again, tracking within 2 s").
+const RECOVERY_S: f64 = 2.0;
+
+/// A trial with `faults` faults, the first 2 s into the flight, then one every 2.5 s: the restart
+/// 0.5 s after a fault and the whole recovery window before the next (with 1.5 s, a recovery of
+/// 1.01 s on a loaded machine was cut short by the next kill).
 fn trial(name: &str, target: Target, fault: Fault, faults: u32) -> TrialResult {
     let label = format!("{} {:?} x{faults}", target.name(), fault);
+    let every_s = DELAY_S + RECOVERY_S;
     let r = passing_trial(name, target, &label, |one_kill| TrialConfig {
         fault,
         delay_s: DELAY_S,
-        duration_s: 6.0 + 1.5 * f64::from(faults - 1),
+        duration_s: 6.0 + every_s * f64::from(faults - 1),
         faults,
-        fault_every_s: 1.0 + DELAY_S,
+        fault_every_s: every_s,
         ..one_kill
     });
     assert_eq!(

@@ -233,7 +233,7 @@ fn run(cli: Cli) -> Result<(), TunerError> {
                 bus::Domain::new(&domain).map_err(|e| invalid("--domain", e.to_string()))?;
             let stop = rt::stop_on_signals();
             let evaluated = tuner::distributed::worker(&domain, id, &stop)?;
-            eprintln!("worker-{id}: {evaluated} candidates evaluated");
+            rt::say!("worker-{id}: {evaluated} candidates evaluated");
         }
         Command::Compare {
             astsmc_gains,

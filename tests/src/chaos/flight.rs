@@ -265,8 +265,14 @@ pub(super) fn observe(
     while let Some(c) = commands.take()? {
         let answers = (c.header.run_id, c.header.state_seq);
         let newest = seen.last_state.map(|s| (s.header.run_id, s.header.seq));
-        let in_flight = Some(answers) == newest && seen.last_answered != Some(answers);
-        if plant_down && !in_flight {
+        // An answer to a state the plant did publish, the first for it, is no command for a state
+        // that was not there, however late it comes (a loaded machine delays the controller's
+        // answer to the state before the last); a repeated answer, or one for a state nobody
+        // published, is.
+        let answers_a_published_state = newest
+            .is_some_and(|(run, seq)| run == answers.0 && answers.1 <= seq)
+            && seen.last_answered != Some(answers);
+        if plant_down && !answers_a_published_state {
             seen.commands_while_plant_gone += 1;
         }
         seen.last_answered = Some(answers);
