@@ -27,7 +27,7 @@ pub fn run(config: &EchoConfig) -> Result<(), BenchError> {
     }
     .apply();
     for w in warnings {
-        eprintln!("quadloop-bench echo: warning: {w}");
+        rt::say!("quadloop-bench echo: warning: {w}");
     }
     let t = config.transport;
     let report = match t.strategy() {
@@ -43,7 +43,7 @@ pub fn run(config: &EchoConfig) -> Result<(), BenchError> {
         }
         None => serve(t, &SocketLink::new(link::udp_echo(&config.address)?, t))?,
     };
-    println!("{} {}", report.cpu_ns, report.wall_ns);
+    rt::show!("{} {}\n", report.cpu_ns, report.wall_ns);
     Ok(())
 }
 

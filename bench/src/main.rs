@@ -160,7 +160,7 @@ fn main() -> ExitCode {
         return match echo::run(&config) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
-                eprintln!("quadloop-bench echo: {e}");
+                rt::say!("quadloop-bench echo: {e}");
                 ExitCode::FAILURE
             }
         };
@@ -168,7 +168,7 @@ fn main() -> ExitCode {
     let stop = match Stop::install() {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("quadloop-bench: cannot handle signals: {e}");
+            rt::say!("quadloop-bench: cannot handle signals: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -181,13 +181,13 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(_) if stop.is_set() => {
-            eprintln!(
+            rt::say!(
                 "quadloop-bench: interrupted; every process it started is stopped and its domains cleaned"
             );
             ExitCode::from(130)
         }
         Err(e) => {
-            eprintln!("quadloop-bench: {e}");
+            rt::say!("quadloop-bench: {e}");
             ExitCode::FAILURE
         }
     }
@@ -199,8 +199,8 @@ fn run_transport(args: &TransportArgs, out: &OutArgs, stop: &Stop) -> Result<(),
     let config = args.config();
     let results = transport::run(&config, stop)?;
     let report = report::transport(&dir, &machine, &command_line(), &config, &results)?;
-    print!("{}", report.markdown);
-    eprintln!("quadloop-bench: wrote {}", dir.display());
+    rt::show!("{}", report.markdown);
+    rt::say!("quadloop-bench: wrote {}", dir.display());
     Ok(())
 }
 
@@ -209,8 +209,8 @@ fn run_pipeline(args: &PipelineArgs, out: &OutArgs, stop: &Stop) -> Result<(), B
     let machine = Machine::describe();
     let run = pipeline::run(&args.config(), &dir, stop)?;
     let report = report::pipeline(&dir, &machine, &command_line(), &run)?;
-    print!("{}", report.markdown);
-    eprintln!("quadloop-bench: wrote {}", dir.display());
+    rt::show!("{}", report.markdown);
+    rt::say!("quadloop-bench: wrote {}", dir.display());
     failures(&run, &dir)
 }
 
@@ -224,8 +224,8 @@ fn run_all(c: &AllCmd, stop: &Stop) -> Result<(), BenchError> {
     let run = pipeline::run(&c.pipeline.config(), &dir, stop)?;
     let pipeline = report::pipeline(&dir, &machine, &command, &run)?;
     report::combined(&dir, &machine, &transport, &pipeline)?;
-    print!("{}\n{}", transport.markdown, pipeline.markdown);
-    eprintln!("quadloop-bench: wrote {}", dir.display());
+    rt::show!("{}\n{}", transport.markdown, pipeline.markdown);
+    rt::say!("quadloop-bench: wrote {}", dir.display());
     failures(&run, &dir)
 }
 

@@ -129,7 +129,7 @@ pub fn run(config: &PipelineConfig, dir: &Path, stop: &Stop) -> Result<PipelineR
     } else {
         matrix::full()
     };
-    eprintln!("pipeline: iceoryx2 round trip, polling and event wake-ups");
+    rt::say!("pipeline: iceoryx2 round trip, polling and event wake-ups");
     let probe = TransportConfig {
         samples: 20_000,
         warmup: 1_000,
@@ -144,7 +144,7 @@ pub fn run(config: &PipelineConfig, dir: &Path, stop: &Stop) -> Result<PipelineR
         },
         stop,
     )?;
-    eprintln!(
+    rt::say!(
         "  polling p50 {:.2} µs, event p50 {:.1} µs",
         polling.round_trip_ns.p50 as f64 / 1e3,
         event.round_trip_ns.p50 as f64 / 1e3
@@ -172,7 +172,7 @@ pub fn run(config: &PipelineConfig, dir: &Path, stop: &Stop) -> Result<PipelineR
         priorities.dedup();
         for priority in priorities {
             let policy = policy_name(priority);
-            eprintln!("pipeline: cyclictest on the {machine} machine, {policy}, {s} s");
+            rt::say!("pipeline: cyclictest on the {machine} machine, {policy}, {s} s");
             let log = dir.join("stress-ng-cyclictest.log");
             let load = if loaded {
                 Some(Load::start(s + 5, &log)?)
@@ -185,7 +185,7 @@ pub fn run(config: &PipelineConfig, dir: &Path, stop: &Stop) -> Result<PipelineR
             let unloaded = load.map_or(Ok(()), |l| l.stop(&log));
             let wakeups = measured?;
             unloaded?;
-            eprintln!(
+            rt::say!(
                 "  wake-up latency p50 {} µs, p99 {} µs, p99.9 {} µs, max {} µs; {:.3} % late by more than 1 ms",
                 wakeups.p50_us,
                 wakeups.p99_us,
@@ -245,7 +245,7 @@ fn lockstep(
     for i in 0..LOCKSTEP_FLIGHTS {
         let domain = domain::unique(&format!("l{i}"))?;
         let out = dir.join(format!("lockstep-{i}"));
-        eprintln!(
+        rt::say!(
             "pipeline: lockstep {}/{LOCKSTEP_FLIGHTS}, the 10 s episode on domain {domain}",
             i + 1
         );
@@ -258,7 +258,7 @@ fn lockstep(
         };
         match flight::fly(&lockstep, stop) {
             Ok((summary, cpu)) => {
-                eprintln!("  {:.1} ms", summary.wall_time_s * 1e3);
+                rt::say!("  {:.1} ms", summary.wall_time_s * 1e3);
                 l.wall_s.push(summary.wall_time_s);
                 l.cpu_plant_s.push(cpu.plant.cpu_s);
                 l.cpu_controller_s.push(cpu.controller.cpu_s);
@@ -266,7 +266,7 @@ fn lockstep(
             }
             Err(BenchError::Interrupted) => return Err(BenchError::Interrupted),
             Err(e) => {
-                eprintln!("  failed: {e}");
+                rt::say!("  failed: {e}");
                 l.errors.push(e.to_string());
             }
         }
@@ -291,7 +291,7 @@ fn fly_case(
 ) -> Result<CaseResult, BenchError> {
     let name = settings.name();
     let domain = domain::unique(&format!("c{index}"))?;
-    eprintln!(
+    rt::say!(
         "pipeline [{}/{total}] {name}: flying {seconds} s on domain {domain}",
         index + 1
     );
@@ -313,7 +313,7 @@ fn fly_case(
     match flight::fly(&case, stop) {
         Ok((summary, cpu)) => {
             let us = |ns: u64| ns as f64 / 1e3;
-            eprintln!(
+            rt::say!(
                 "  round trip p50 {:.1} µs p99 {:.1} µs, jitter p99.9 {:.1} µs, misses {:.3} %, CPU plant {:.1} % controller {:.1} %",
                 us(summary.latency_ns.p50),
                 us(summary.latency_ns.p99),
@@ -327,7 +327,7 @@ fn fly_case(
         }
         Err(BenchError::Interrupted) => return Err(BenchError::Interrupted),
         Err(e) => {
-            eprintln!("  failed: {e}");
+            rt::say!("  failed: {e}");
             result.error = Some(e.to_string());
         }
     }

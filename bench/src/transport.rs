@@ -54,7 +54,7 @@ pub struct TransportResult {
 pub fn run(config: &TransportConfig, stop: &Stop) -> Result<Vec<TransportResult>, BenchError> {
     let mut results = Vec::new();
     for (i, t) in Transport::ALL.into_iter().enumerate() {
-        eprintln!(
+        rt::say!(
             "transport {}/{}: {} — {} round trips after {} warm-up, {}",
             i + 1,
             Transport::ALL.len(),
@@ -67,7 +67,7 @@ pub fn run(config: &TransportConfig, stop: &Stop) -> Result<Vec<TransportResult>
         // of the bench (and what it starts later) alone.
         let result = measure_one(t, config, stop)?;
         let p = &result.round_trip_ns;
-        eprintln!(
+        rt::say!(
             "  round trip p50 {:.2} µs, p99 {:.2} µs, max {:.1} µs; CPU initiator {:.0} %, echo {:.0} %",
             p.p50 as f64 / 1e3,
             p.p99 as f64 / 1e3,
@@ -159,7 +159,7 @@ fn start_echo(t: Transport, address: &str) -> Result<Proc, BenchError> {
     }
     .apply();
     for w in warnings {
-        eprintln!("quadloop-bench: warning: {w}");
+        rt::say!("quadloop-bench: warning: {w}");
     }
     Ok(echo)
 }

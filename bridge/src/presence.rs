@@ -62,7 +62,7 @@ fn announce(
         tokens.retain(|(name, _)| {
             let keep = alive.contains(name);
             if !keep {
-                eprintln!("quadloop-bridge: {name} left this host; withdrawn");
+                rt::say!("quadloop-bridge: {name} left this host; withdrawn");
             }
             keep
         });
@@ -77,7 +77,7 @@ fn announce(
                     .declare_token(config.link.node_key(&name))
                     .wait()
                     .map_err(BridgeError::zenoh(format!("announcing {name}")))?;
-                eprintln!("quadloop-bridge: {name} is up on this host; announced");
+                rt::say!("quadloop-bridge: {name} is up on this host; announced");
                 tokens.push((name, token));
             }
         }

@@ -371,7 +371,7 @@ impl<'a> Inlet<'a> {
             .filter(|r| r.host == Host::Proxy)
             .map(|r| spawn_out(r.topic, self.out(r.topic, &name, Arc::clone(&stop), false)))
             .collect();
-        eprintln!("quadloop-bridge: {name} is on the other host; standing in for it");
+        rt::say!("quadloop-bridge: {name} is on the other host; standing in for it");
         self.proxies.push(Proxy {
             name,
             sinks,
@@ -390,7 +390,7 @@ impl<'a> Inlet<'a> {
         let mut proxy = self.proxies.remove(i);
         proxy.stop.store(true, Ordering::Relaxed);
         self.leaving.append(&mut proxy.threads);
-        eprintln!("quadloop-bridge: {name} left the other host (or the link); its proxy leaves");
+        rt::say!("quadloop-bridge: {name} left the other host (or the link); its proxy leaves");
     }
 
     fn out(&self, topic: Topic, node: &str, stop: Arc<AtomicBool>, count_peers: bool) -> Out {

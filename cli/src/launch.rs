@@ -160,8 +160,9 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     let verdict = verdict?;
     if let Verdict::Failed { reason, .. } = &verdict {
         rt::say!("launch: {reason}");
-        for name in ["plant", "controller"] {
-            tail(&out.join(format!("{name}.log")), 5);
+        let [_, controller_log, plant_log] = PROCESS_LOGS;
+        for log in [plant_log, controller_log] {
+            tail(&out.join(log), 5);
         }
     }
     Ok(verdict)
@@ -189,10 +190,11 @@ fn fly(
         c
     };
     let mut m = command(monitor, &config.monitor_args);
-    m.arg("--out").arg(out).stdout(log("monitor.out")?);
+    let [monitor_out, controller_log, plant_log] = PROCESS_LOGS;
+    m.arg("--out").arg(out).stdout(log(monitor_out)?);
     procs.push(Proc::spawn("monitor", &mut m)?);
     let mut c = command(controller, &config.controller_args);
-    c.stderr(log("controller.log")?);
+    c.stderr(log(controller_log)?);
     procs.push(Proc::spawn("controller", &mut c)?);
     match supervisor::await_nodes(&config.domain, procs, READY_TIMEOUT_NS, Some(stop)) {
         Ok(()) => {}
@@ -206,7 +208,7 @@ fn fly(
         Err(e) => return Err(e.into()),
     }
     let mut p = command(plant, &config.plant_args);
-    p.stderr(log("plant.log")?);
+    p.stderr(log(plant_log)?);
     procs.push(Proc::spawn("plant", &mut p)?);
 
     // Until the plant ends (or something fails, or a signal comes).
@@ -317,7 +319,7 @@ fn prepare_out_dir(dir: &Path) -> Result<File, LaunchError> {
     };
     std::fs::create_dir_all(dir).map_err(unwritable)?;
     let taken = File::open(dir).map_err(unwritable)?;
-    if rustix::fs::flock(&taken, rustix::fs::FlockOperation::NonBlockingLockExclusive).is_err() {
+    if !supervisor::take_exclusive(&taken) {
         return Err(LaunchError::OutTaken {
             path: dir.to_path_buf(),
         });

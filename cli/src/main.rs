@@ -38,7 +38,7 @@ struct LaunchArgs {
     #[arg(long)]
     gains: Option<String>,
     /// Fly this many seconds instead of the scenario's duration.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<String>,
     /// No wall clock: as fast as the bus allows.
     #[arg(long)]
@@ -172,17 +172,13 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         if a.lockstep { ", lockstep" } else { "" }
     );
     let mut plant = vec![
-        "--scenario".to_string(),
-        a.scenario.clone(),
+        opt("scenario", &a.scenario),
         "--await-monitor".into(),
-        "--command-budget-us".into(),
-        a.command_budget_us,
+        opt("command-budget-us", &a.command_budget_us),
     ];
     let mut controller = vec![
-        "--controller".to_string(),
-        a.controller,
-        "--scenario".into(),
-        a.scenario,
+        opt("controller", &a.controller),
+        opt("scenario", &a.scenario),
     ];
     // Lockstep has no deadlines, and SCHED_FIFO spinning would starve the monitor of the CPUs.
     let rt_priority = a
@@ -190,34 +186,34 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         .clone()
         .or_else(|| a.lockstep.then(|| "0".to_string()));
     for args in [&mut plant, &mut controller] {
-        args.extend(["--wait".to_string(), a.wait.clone()]);
+        args.push(opt("wait", &a.wait));
         if let Some(p) = &rt_priority {
-            args.extend(["--rt-priority".to_string(), p.clone()]);
+            args.push(opt("rt-priority", p));
         }
         if !a.allow_idle_states {
             args.push("--no-idle-states".into());
         }
     }
-    if let Some(d) = a.duration {
-        plant.extend(["--duration".to_string(), d]);
+    if let Some(d) = &a.duration {
+        plant.push(opt("duration", d));
     }
     if a.lockstep {
         plant.push("--lockstep".into());
     }
-    if let Some(g) = a.gains {
-        controller.extend(["--gains".to_string(), g]);
+    if let Some(g) = &a.gains {
+        controller.push(opt("gains", g));
     }
     let two_cpus = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
     if !a.no_pin && two_cpus {
-        plant.extend(["--cpu".to_string(), "0".into()]);
-        controller.extend(["--cpu".to_string(), "1".into()]);
+        plant.push(opt("cpu", 0));
+        controller.push(opt("cpu", 1));
     }
-    let mut monitor = vec!["--record".to_string(), a.record];
+    let mut monitor = vec![opt("record", &a.record)];
     if let Some(r) = a.max_miss_rate {
-        monitor.extend(["--max-miss-rate".to_string(), r.to_string()]);
+        monitor.push(opt("max-miss-rate", r));
     }
-    if let Some(addr) = a.foxglove {
-        monitor.extend(["--foxglove".to_string(), addr]);
+    if let Some(addr) = &a.foxglove {
+        monitor.push(opt("foxglove", addr));
     }
     Ok(LaunchConfig {
         domain,
@@ -230,4 +226,10 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         controller_args: controller,
         monitor_args: monitor,
     })
+}
+
+/// `--name=value`: one argument, so that a value beginning with `-` (a negative duration, a file
+/// named `-x.toml`) reaches the process as the flag's value and is judged there.
+fn opt(name: &str, value: impl std::fmt::Display) -> String {
+    format!("--{name}={value}")
 }

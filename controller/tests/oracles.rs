@@ -477,12 +477,26 @@ const V_DOT_TOLERANCE: f64 = 5e-12;
 /// command held over each period (RK4 at 2 ms); `V̇` is evaluated exactly at each period's state
 /// and command. At every period `V̇ = -c1 z1² - k1 |z2| - k2 z2²` per channel.
 ///
-/// Catches: the switching term `k1 sign z2` dropped; the drag (`f`) dropped.
+/// Catches: the switching term `k1 sign z2` dropped; the drag (`f`) dropped; on the heavier
+/// vehicle (with the paper's 1 kg, `D / m` and `m (a + g)` are `D m` and `(a + g) / m`) the mass
+/// multiplied where it divides.
 #[test]
 fn bsmc_position_lyapunov_derivative_is_the_designed_one() {
+    check_bsmc_position_lyapunov(&VEHICLE);
+    check_bsmc_position_lyapunov(&VehicleParams {
+        mass_kg: 1.4,
+        drag: scenario::TranslationalDrag {
+            model: scenario::DragModel::Linear,
+            coefficients: [0.2, 0.25, 0.3],
+        },
+        ..VEHICLE
+    });
+}
+
+fn check_bsmc_position_lyapunov(vehicle: &VehicleParams) {
     let mut gains = bsmc_gains();
     gains.limits.max_tilt_deg = 89.0;
-    let mut controller = Bsmc::new(gains, &VEHICLE);
+    let mut controller = Bsmc::new(gains, vehicle);
     let trajectory = helix();
     let r0 = trajectory.sample(0.0);
     let mut state = State {
@@ -490,12 +504,12 @@ fn bsmc_position_lyapunov_derivative_is_the_designed_one() {
         velocity_m_s: r0.velocity_m_s + Vector3::new(0.2, -0.5, 0.3),
         attitude: attitude::from_yaw(0.0),
         body_rate_rad_s: Vector3::zeros(),
-        rotor_speed_rad_s: Vector4::repeat(VEHICLE.hover_rotor_speed_rad_s()),
+        rotor_speed_rad_s: Vector4::repeat(vehicle.hover_rotor_speed_rad_s()),
     };
-    let drag = Vector3::from(VEHICLE.drag.coefficients);
-    let g = Vector3::new(0.0, 0.0, VEHICLE.gravity_m_s2);
+    let drag = Vector3::from(vehicle.drag.coefficients);
+    let g = Vector3::new(0.0, 0.0, vehicle.gravity_m_s2);
     let accel = |v: &Vector3<f64>, force: &Vector3<f64>| {
-        (force - drag.component_mul(v)) / VEHICLE.mass_kg - g
+        (force - drag.component_mul(v)) / vehicle.mass_kg - g
     };
     let (mut worst, mut largest_z2) = (0.0_f64, 0.0_f64);
     for k in 0..2500 {
@@ -533,7 +547,10 @@ fn bsmc_position_lyapunov_derivative_is_the_designed_one() {
         state.position_m = p + (k1p + 2.0 * k2p + 2.0 * k3p + k4p) * DT / 6.0;
         state.velocity_m_s = v + (k1v + 2.0 * k2v + 2.0 * k3v + k4v) * DT / 6.0;
     }
-    eprintln!("BSMC position: |V̇ - bound| up to {worst:.2e}, |z2| up to {largest_z2:.2}");
+    eprintln!(
+        "BSMC position, {} kg: |V̇ - bound| up to {worst:.2e}, |z2| up to {largest_z2:.2}",
+        vehicle.mass_kg
+    );
     assert!(worst < V_DOT_TOLERANCE, "|V̇ - bound| up to {worst:e}");
     // The switching term's share, k1 |z2|, is far above the tolerance.
     assert!(gains.position.k1[0] * largest_z2 > 1e6 * V_DOT_TOLERANCE);

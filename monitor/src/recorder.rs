@@ -4,7 +4,7 @@
 use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -23,10 +23,15 @@ pub const FLUSH_EVERY: Duration = Duration::from_millis(100);
 /// One line of `samples.csv`: a state, its command and the error between them.
 pub type Row = Pair;
 
-/// What the receive loop hands the writer thread.
+/// What the receive loop hands the writer thread. A row goes by value: the bounded channel's
+/// slots are allocated once, so a row costs the receive loop a copy and no allocation.
 #[derive(Debug, Clone)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "a boxed row is an allocation a period in the receive loop"
+)]
 enum Entry {
-    Row(Box<Row>),
+    Row(Row),
     Event(Event),
 }
 
@@ -108,19 +113,21 @@ impl Recorder {
         })
     }
 
+    /// Queues a row; counts it in [`dropped`](Recorder::dropped) when the queue is full, or when
+    /// the writer has stopped on an error (which [`finish`](Recorder::finish) returns).
     #[inline]
     pub fn push(&mut self, row: Row) {
-        if let Some(sender) = &self.sender
-            && let Err(TrySendError::Full(_)) = sender.try_send(Entry::Row(Box::new(row)))
-        {
-            self.dropped += 1;
-        }
+        self.send(Entry::Row(row));
     }
 
     /// Records an event on the logs' `/events` channel.
     pub fn event(&mut self, event: &Event) {
+        self.send(Entry::Event(event.clone()));
+    }
+
+    fn send(&mut self, entry: Entry) {
         if let Some(sender) = &self.sender
-            && let Err(TrySendError::Full(_)) = sender.try_send(Entry::Event(event.clone()))
+            && sender.try_send(entry).is_err()
         {
             self.dropped += 1;
         }

@@ -82,6 +82,11 @@ impl fmt::Display for Range {
 pub const DURATION_S: Range = Range::above(0.0, 86_400.0, "s");
 /// The control period: 10 µs (100 kHz) to 100 ms (10 Hz).
 pub const DT_S: Range = Range::closed(1e-5, 0.1, "s");
+/// A scenario's `name`, in characters: it names output files, plots and log records.
+pub const NAME_CHARS: usize = 64;
+/// The largest configuration file read (scenario, distribution, gains): the shipped ones are
+/// about 2 KiB.
+pub const CONFIG_FILE_BYTES: u64 = 1 << 20;
 /// RK4 sub-steps per control period.
 pub const SUBSTEPS: (u32, u32) = (1, 1000);
 

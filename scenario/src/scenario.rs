@@ -5,8 +5,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::ranges::{
-    DT_S, DURATION_S, INERTIA_KG_M2, MASS_KG, MOTOR_TIME_CONSTANT_S, POSITION_M, SPEED_M_S,
-    SUBSTEPS, YAW_RAD,
+    DT_S, DURATION_S, INERTIA_KG_M2, MASS_KG, MOTOR_TIME_CONSTANT_S, NAME_CHARS, POSITION_M,
+    SPEED_M_S, SUBSTEPS, YAW_RAD,
 };
 use crate::{
     Check, ConfigError, Disturbance, Range, ReferenceSpec, Validate, VehicleParams, parse_validated,
@@ -159,6 +159,13 @@ impl Validate for Scenario {
     fn validate(&self, c: &mut Check) -> Result<(), ConfigError> {
         if self.name.trim().is_empty() {
             return Err(c.invalid("name", "must not be empty"));
+        }
+        let chars = self.name.chars().count();
+        if chars > NAME_CHARS || self.name.chars().any(char::is_control) {
+            return Err(c.invalid(
+                "name",
+                format!("must be at most {NAME_CHARS} characters and no control characters, got {chars} characters"),
+            ));
         }
         c.within("duration_s", self.duration_s, DURATION_S)?;
         c.within("dt_s", self.dt_s, DT_S)?;

@@ -132,7 +132,7 @@ impl Check {
 
 /// Reads a configuration file (scenario, distribution, gains). Only a regular file: opening a FIFO
 /// would block the launch before anything could interrupt it, and a device or a directory holds
-/// no configuration.
+/// no configuration; and at most [`CONFIG_FILE_BYTES`](crate::ranges::CONFIG_FILE_BYTES).
 pub fn read_config_file(path: &std::path::Path) -> Result<String, ConfigError> {
     let io = |source| ConfigError::Io {
         path: path.to_path_buf(),
@@ -143,6 +143,16 @@ pub fn read_config_file(path: &std::path::Path) -> Result<String, ConfigError> {
         return Err(io(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
             "not a regular file",
+        )));
+    }
+    if meta.len() > crate::ranges::CONFIG_FILE_BYTES {
+        return Err(io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "{} bytes, more than the {} a configuration file may have",
+                meta.len(),
+                crate::ranges::CONFIG_FILE_BYTES
+            ),
         )));
     }
     std::fs::read_to_string(path).map_err(io)

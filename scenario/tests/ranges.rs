@@ -379,8 +379,7 @@ fn every_real_quadrotor_from_a_crazyflie_to_100_kg_is_accepted() {
 
 #[test]
 fn only_a_regular_file_is_read_so_a_fifo_cannot_block_the_launch() {
-    let dir = std::env::temp_dir().join(format!("scenario-fifo-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tempfile_dir("scenario-fifo");
     let fifo = dir.join("fifo.toml");
     let made = std::process::Command::new("mkfifo")
         .arg(&fifo)
@@ -394,4 +393,43 @@ fn only_a_regular_file_is_read_so_a_fifo_cannot_block_the_launch() {
     for err in [fifo_err, dir_err] {
         assert!(err.to_string().contains("not a regular file"), "{err}");
     }
+}
+
+#[test]
+fn a_name_is_short_and_printable_and_a_file_is_small() {
+    let at_limit = "n".repeat(ranges::NAME_CHARS);
+    let name_line = |name: &str| format!("name = {name:?}");
+    assert!(nominal_toml_with("name = \"nominal\"", &name_line(&at_limit)).is_ok());
+    for name in [
+        format!("{at_limit}n"),
+        "tab\tname".to_string(),
+        "x".repeat(5 << 20),
+    ] {
+        let err = nominal_toml_with("name = \"nominal\"", &name_line(&name)).unwrap_err();
+        assert!(err.to_string().contains("`name`"), "{err}");
+    }
+
+    // A file above the limit is refused before it is read, whatever it holds.
+    let dir = tempfile_dir("scenario-size");
+    let big = dir.join("big.toml");
+    let text = include_str!("../../scenarios/nominal.toml");
+    let padding = "#".repeat(ranges::CONFIG_FILE_BYTES as usize - text.len());
+    std::fs::write(&big, format!("{text}{padding}")).unwrap();
+    let at_limit_loads = Scenario::load(big.to_str().unwrap());
+    std::fs::write(&big, format!("{text}{padding}#")).unwrap();
+    let above_err = Scenario::load(big.to_str().unwrap()).unwrap_err();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(at_limit_loads.is_ok(), "{:?}", at_limit_loads.err());
+    assert!(
+        above_err
+            .to_string()
+            .contains("a configuration file may have"),
+        "{above_err}"
+    );
+}
+
+fn tempfile_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }

@@ -24,6 +24,8 @@ pub enum SupervisorError {
         "domain `{domain}` is taken by a running launch (pid {holder}); pick another with --domain"
     )]
     DomainTaken { domain: String, holder: String },
+    #[error("{} is owned by uid {uid}, not by this user: not a lock to trust", path.display())]
+    ForeignLock { path: std::path::PathBuf, uid: u32 },
 }
 
 impl SupervisorError {

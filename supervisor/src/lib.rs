@@ -8,7 +8,8 @@
 //! - [`Stop`]: SIGINT and SIGTERM as a flag and a descriptor; a second signal cannot cut a
 //!   teardown short.
 //! - [`await_nodes`]: readiness from iceoryx2's node list.
-//! - [`DomainLock`]: one launch per domain, decided by the kernel (`flock`).
+//! - [`DomainLock`]: one launch per domain, decided by the kernel (`flock`); [`take_exclusive`]
+//!   for any other file or directory only one process may hold.
 
 mod error;
 mod lock;
@@ -17,7 +18,7 @@ mod ready;
 mod stop;
 
 pub use error::SupervisorError;
-pub use lock::DomainLock;
+pub use lock::{DomainLock, take_exclusive};
 pub use process::{Exit, GRACE_NS, Proc, Waited, terminate_all, wait_any};
 pub use ready::await_nodes;
 pub use rustix::process::Signal;

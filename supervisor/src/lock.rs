@@ -44,16 +44,13 @@ impl DomainLock {
             .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
             .open(&path)
             .map_err(io("opening (not following a symbolic link)"))?;
-        let owner = rustix::fs::fstat(&file)
-            .map_err(|e| SupervisorError::io(format!("reading {}", path.display()))(e.into()))?
+        let uid = rustix::fs::fstat(&file)
+            .map_err(|e| io("reading")(e.into()))?
             .st_uid;
-        if owner != rustix::process::geteuid().as_raw() {
-            return Err(SupervisorError::io(format!(
-                "opening {}: owned by uid {owner}, not by this user",
-                path.display()
-            ))(std::io::ErrorKind::PermissionDenied.into()));
+        if uid != rustix::process::geteuid().as_raw() {
+            return Err(SupervisorError::ForeignLock { path, uid });
         }
-        if rustix::fs::flock(&file, FlockOperation::NonBlockingLockExclusive).is_err() {
+        if !take_exclusive(&file) {
             let mut holder = String::new();
             let _ = file.read_to_string(&mut holder);
             return Err(SupervisorError::DomainTaken {
@@ -73,6 +70,13 @@ impl DomainLock {
     pub fn file(&self) -> &std::path::Path {
         &self.path
     }
+}
+
+/// Takes the kernel's exclusive `flock` on `file` without waiting: false when another open file
+/// holds it. The lock lasts as long as `file` is open, and the kernel drops it when the holder
+/// dies, SIGKILL included.
+pub fn take_exclusive(file: &File) -> bool {
+    rustix::fs::flock(file, FlockOperation::NonBlockingLockExclusive).is_ok()
 }
 
 #[cfg(test)]
@@ -98,6 +102,28 @@ mod tests {
         drop((again, second));
         for p in paths {
             let _ = std::fs::remove_file(p);
+        }
+    }
+
+    #[test]
+    fn a_lock_file_of_another_user_is_refused_naming_its_owner() {
+        let domain = Domain::new(&format!("lockforeign{}", std::process::id())).unwrap();
+        let path = DomainLock::path(&domain);
+        std::fs::write(&path, "").unwrap();
+        // Only root can give a file away; elsewhere there is no other user's file to plant.
+        if let Err(e) = std::os::unix::fs::chown(&path, Some(65534), None) {
+            let _ = std::fs::remove_file(&path);
+            assert_eq!(e.kind(), std::io::ErrorKind::PermissionDenied, "{e}");
+            rt::say!("not root: no file of another user can be made, nothing to check");
+            return;
+        }
+        let refused = DomainLock::acquire(&domain);
+        let _ = std::fs::remove_file(&path);
+        match refused {
+            Err(SupervisorError::ForeignLock { uid, path: named }) => {
+                assert_eq!((uid, named), (65534, path))
+            }
+            other => panic!("expected a refusal, got {other:?}"),
         }
     }
 

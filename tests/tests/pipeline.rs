@@ -251,8 +251,16 @@ fn bad_input_fails_before_anything_flies() {
         nominal.replace("mass_kg = 1.0\ngravity", "mass_kg = -1.0\ngravity"),
     )
     .unwrap();
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 9] = [
         (&["--controller", "lqr"], "--controller"),
+        // A negative duration given either way reaches the plant as one value, checked there.
+        (&["--duration=-1"], "duration_s"),
+        (&["--duration", "-1"], "duration_s"),
+        (&["--duration", "1e12"], "duration_s"),
+        (
+            &["--command-budget-us", "99999999999"],
+            "--command-budget-us",
+        ),
         (&["--foxglove", "127.0.0.1:99999"], "--foxglove"),
         (&["--gains", bad_gains.to_str().unwrap()], "lambda"),
         (

@@ -92,7 +92,7 @@ pub fn worker(domain: &Domain, id: u32, stop: &AtomicBool) -> Result<u64, TunerE
                     job = match problem_of(&sample) {
                         Ok(p) => Some((sample.job_id, p)),
                         Err(e) => {
-                            eprintln!("worker-{id}: cannot take job {}: {e}", sample.job_id);
+                            rt::say!("worker-{id}: cannot take job {}: {e}", sample.job_id);
                             None
                         }
                     };

@@ -220,14 +220,14 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             let dir =
                 output::run_dir(out.as_deref(), "evaluate").map_err(TunerError::io("runs"))?;
             let e = evaluate::evaluate(&scenario, &gains);
-            println!("{}: {}", e.label(), report::outcome_text(&e.result));
-            print!("{}", report::episode_table(&e.result));
+            rt::show!("{}: {}\n", e.label(), report::outcome_text(&e.result));
+            rt::show!("{}", report::episode_table(&e.result));
             let written = evaluate::write_evaluation(&e, &dir, record)?;
-            println!("wrote {} files to {}", written.len(), dir.display());
+            rt::show!("wrote {} files to {}\n", written.len(), dir.display());
         }
         Command::Pso(args) => pso(args)?,
         Command::Robust(args) => robust(args)?,
-        Command::PaperGains => print!("{}", tuner::paper_gains::table()?),
+        Command::PaperGains => rt::show!("{}", tuner::paper_gains::table()?),
         Command::Worker { domain, id } => {
             let domain =
                 bus::Domain::new(&domain).map_err(|e| invalid("--domain", e.to_string()))?;
@@ -243,12 +243,12 @@ fn run(cli: Cli) -> Result<(), TunerError> {
             let gains = Gains::load(ControllerKind::Astsmc, Some(&astsmc_gains))?;
             let dir = output::run_dir(out.as_deref(), "compare").map_err(TunerError::io("runs"))?;
             let comparison = compare::compare(&gains)?;
-            print!("{}", comparison.table());
+            rt::show!("{}", comparison.table());
             if let Some(fit) = comparison.table_vii_fit() {
-                print!("\n{fit}");
+                rt::show!("\n{fit}");
             }
             comparison.write(&dir, &format!("`{astsmc_gains}`"), record)?;
-            println!("\nwrote {}", dir.join("compare.md").display());
+            rt::show!("\nwrote {}\n", dir.join("compare.md").display());
         }
     }
     Ok(())
@@ -361,7 +361,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             let name = format!("{} workers", workers.live());
             let t = tune::run(&config, &problem, &name, &mut workers, &label)?;
             if workers.redispatched > 0 {
-                eprintln!(
+                rt::say!(
                     "pso: {} candidates were sent again after a worker died or timed out",
                     workers.redispatched
                 );
@@ -377,8 +377,8 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             );
             t
         };
-        println!(
-            "{label} x {} iterations ({}): gbest {:.6} after {} episodes in {:.2} s ({:.0} episodes/s)",
+        rt::show!(
+            "{label} x {} iterations ({}): gbest {:.6} after {} episodes in {:.2} s ({:.0} episodes/s)\n",
             config.iterations,
             tuning.evaluator,
             tuning.result.best_fitness,
@@ -393,7 +393,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         };
         std::fs::create_dir_all(&run_dir).map_err(TunerError::io(&run_dir))?;
         tune::write(&run_dir, &problem, &tuning)?;
-        print!("{}", tune::gains_table(&problem, &tuning, &paper));
+        rt::show!("{}", tune::gains_table(&problem, &tuning, &paper));
         runs.push(tuning);
     }
     if !shared {
@@ -406,11 +406,11 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             .expect("one run");
         let id =
             tuner::pipeline::publish_gains(&domain, &problem.gains(&best.result.best_position))?;
-        println!("published the tuned gains to the controller on `{domain}` as gains {id}");
+        rt::show!("published the tuned gains to the controller on `{domain}` as gains {id}\n");
     }
     if sizes.len() > 1 {
         let table = tune::sweep_table(args.target, &runs);
-        println!("\n{table}");
+        rt::show!("\n{table}\n");
         let md = dir.join("sweep.md");
         std::fs::write(&md, &table).map_err(TunerError::io(&md))?;
         let curves: Vec<_> = runs
@@ -423,7 +423,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         );
         plots::render(&figure, &dir.join("sweep-convergence"))?;
     }
-    println!("wrote {}", dir.display());
+    rt::show!("wrote {}\n", dir.display());
     Ok(())
 }
 
@@ -452,9 +452,9 @@ fn robust(args: RobustArgs) -> Result<(), TunerError> {
     };
     let dir = output::run_dir(args.out.as_deref(), "robust").map_err(TunerError::io("runs"))?;
     let study = tuner::robust::study(&config, &fitness::astsmc(&base).expect("ASTSMC gains"))?;
-    print!("{}", study.table());
+    rt::show!("{}", study.table());
     study.write(&dir)?;
-    println!("wrote {}", dir.join("robust.md").display());
+    rt::show!("wrote {}\n", dir.join("robust.md").display());
     Ok(())
 }
 
@@ -462,7 +462,7 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("tuner: {e}");
+            rt::say!("tuner: {e}");
             ExitCode::from(e.exit_code() as u8)
         }
     }

@@ -161,9 +161,11 @@ pub fn study(config: &RobustConfig, base: &AstsmcGains) -> Result<Study, TunerEr
             .objective
             .target
             .apply(base, &tuning.result.best_position);
-        eprintln!(
+        rt::say!(
             "robust: {label}: tuned on {} to {:.5} in {:.1} s",
-            problem.scenarios, tuning.result.best_fitness, tuning.wall_time_s
+            problem.scenarios,
+            tuning.result.best_fitness,
+            tuning.wall_time_s
         );
         scored.push(Scored {
             label: label.into(),

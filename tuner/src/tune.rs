@@ -67,9 +67,11 @@ pub fn run<E: BatchEvaluator>(
         |s: &IterationStats| {
             let rate = s.evaluations as f64 / start.elapsed().as_secs_f64().max(1e-9);
             if plain {
-                eprintln!(
+                rt::say!(
                     "pso: {label}: iteration {}/{}, gbest {:.6}, {rate:.0} eval/s",
-                    s.iteration, config.iterations, s.gbest
+                    s.iteration,
+                    config.iterations,
+                    s.gbest
                 );
             }
             bar.set_message(format!("gbest {:.5}  {rate:.0} eval/s", s.gbest));

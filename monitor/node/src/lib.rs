@@ -14,6 +14,11 @@ use monitor::{MonitorError, RecordTo, Recorder, Summary, io_error, report};
 
 mod watch;
 
+// The receive loop's test counts its allocations, per thread (the writer thread's are its own).
+#[cfg(test)]
+#[global_allocator]
+static COUNTED: rt::CountingAllocator = rt::CountingAllocator;
+
 use watch::{WATCHED, Watch};
 
 /// The monitor drains both topics on its own schedule instead of waking with every sample (its

@@ -543,6 +543,49 @@ mod tests {
     }
 
     #[test]
+    fn a_period_costs_the_receive_loop_no_allocation_and_every_row_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut recorder = Recorder::start(RecordTo {
+            csv: Some(dir.path().join("samples.csv")),
+            mcap: Some(dir.path().join("flight.mcap")),
+            metadata: Vec::new(),
+            live: None,
+        })
+        .unwrap();
+        let mut w = Watch::new(Judge::default(), 0);
+        let period = |w: &mut Watch, recorder: &mut Recorder, seq: u64| {
+            let s = state(3, seq, seq + 1);
+            w.on_state(&s);
+            let mut c = CommandSample::default();
+            c.header.seq = seq;
+            c.header.published = seq as u32;
+            c.header.run_id = 3;
+            c.header.state_tick = s.header.tick;
+            c.body.attitude_setpoint = [1.0, 0.0, 0.0, 0.0];
+            w.on_command(&c, recorder);
+        };
+        // The first periods size the score's and the histograms' storage, once a flight.
+        for seq in 0..100 {
+            period(&mut w, &mut recorder, seq);
+        }
+        let before = rt::allocations();
+        for seq in 100..2100 {
+            period(&mut w, &mut recorder, seq);
+        }
+        let allocations = rt::allocations() - before;
+        assert_eq!(allocations, 0, "in 2000 periods");
+        assert!(kinds(&w).is_empty(), "{:?}", w.judge.reasons());
+        assert_eq!(recorder.dropped, 0);
+        let recorded = recorder.finish().unwrap();
+        assert_eq!(recorded.rows, 2100);
+        let csv_lines = std::fs::read_to_string(dir.path().join("samples.csv"))
+            .unwrap()
+            .lines()
+            .count();
+        assert_eq!(csv_lines, 2101, "the header and one line a period");
+    }
+
+    #[test]
     fn the_miss_rate_counts_missed_ticks_over_the_ticks_the_plants_flew() {
         let mut w = Watch::default();
         // A run of 100 ticks with 3 late commands and a 10-tick stall, then a restarted plant

@@ -32,17 +32,18 @@ struct Cli {
     /// stopped: the PSO's pipeline route.
     #[arg(long)]
     serve: bool,
-    /// How long after a state its command may arrive before the last one is held, µs.
-    #[arg(long, default_value_t = 1000)]
+    /// How long after a state its command may arrive before the last one is held, µs (less
+    /// than the period).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=100_000))]
     command_budget_us: u64,
     /// Without a fresh command for this long, the failsafe (hover, then land) flies, ms.
-    #[arg(long, default_value_t = 250)]
+    #[arg(long, default_value_t = 250, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     command_timeout_ms: u64,
     /// Consecutive fresh commands from a live controller that end the failsafe.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     recovery_commands: u32,
     /// Time over which the vehicle is blended back from the failsafe to the controller, ms.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(0..=60_000))]
     handover_ms: u64,
     /// Also wait for the monitor before flying, so that it sees every sample.
     #[arg(long)]
@@ -120,19 +121,16 @@ fn configure(cli: &Cli) -> Result<PlantConfig, String> {
         ));
     }
     let period_us = (scenario.dt_s * 1e6).round() as u64;
+    if cli.command_budget_us >= period_us {
+        return Err(format!(
+            "--command-budget-us must be within 1..{period_us} (the period), got {}",
+            cli.command_budget_us
+        ));
+    }
     if cli.command_timeout_ms * 1000 <= cli.command_budget_us {
         return Err(format!(
             "--command-timeout-ms must exceed the command budget ({} µs), got {} ms",
             cli.command_budget_us, cli.command_timeout_ms
-        ));
-    }
-    if cli.recovery_commands == 0 {
-        return Err("--recovery-commands must be at least 1".into());
-    }
-    if cli.command_budget_us == 0 || cli.command_budget_us >= period_us {
-        return Err(format!(
-            "--command-budget-us must be within 1..{period_us} (the period), got {}",
-            cli.command_budget_us
         ));
     }
     Ok(PlantConfig {

@@ -221,6 +221,7 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
         } else {
             failures.join("; ")
         },
+        timing: false,
     });
     result.checks.push(Check {
         name: "restarted",
@@ -229,11 +230,13 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
             "{} of {} faults restarted",
             result.restarts_ok, config.faults
         ),
+        timing: false,
     });
     result.checks.push(Check {
         name: "no NaN",
         ok: seen.states_finite,
         detail: String::new(),
+        timing: false,
     });
     super::judge::judge(config, &seen, &outage_misses, result);
     Ok(())

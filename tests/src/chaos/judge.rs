@@ -33,6 +33,7 @@ pub(super) fn judge(
             "{} monitor summaries, {lost} lost, {unaccounted} unaccounted",
             summaries.len()
         ),
+        timing: false,
     });
     result.recovered_after_s = seen.recovered_at_s.clone();
 
@@ -45,11 +46,13 @@ pub(super) fn judge(
                 ok: result.failsafe_after_s.len() == config.faults as usize
                     && result.failsafe_after_s.iter().all(|&t| t <= bound),
                 detail: format!("{:?} s (bound {bound} s)", result.failsafe_after_s),
+                timing: false,
             });
             result.checks.push(Check {
                 name: "never below the ground",
                 ok: seen.lowest_z_in_failsafe > -0.05,
                 detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
+                timing: false,
             });
             let back = seen
                 .mode_changes
@@ -65,6 +68,7 @@ pub(super) fn judge(
                     "{back} returns to normal, recovered after {:?} s",
                     seen.recovered_at_s
                 ),
+                timing: false,
             });
         }
         Target::Plant if config.fault == Fault::Stop => {
@@ -81,6 +85,7 @@ pub(super) fn judge(
                     "{} commands; {reported} stale-state reports for {} faults",
                     seen.commands_while_plant_gone, config.faults
                 ),
+                timing: false,
             });
             let (runs, ended, final_error) = last_flight(&summaries);
             result.checks.push(Check {
@@ -89,6 +94,7 @@ pub(super) fn judge(
                     && ended == "end_of_run"
                     && final_error < 0.05,
                 detail: format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
+                timing: false,
             });
         }
         Target::Monitor => {
@@ -101,6 +107,7 @@ pub(super) fn judge(
                 detail: format!(
                     "{extra} deadline misses in {outage_periods} periods without a monitor"
                 ),
+                timing: true,
             });
             // A SIGKILLed monitor writes no summary, only its CSV so far; each new one writes its
             // files into the next `attach-<n>/`, so only the last monitor's summary exists.
@@ -121,6 +128,7 @@ pub(super) fn judge(
                 name: "the killed monitors' CSVs are valid",
                 ok: valid.is_ok(),
                 detail: valid.map(|v| v.join(", ")).unwrap_or_else(|e| e),
+                timing: false,
             });
             let last_dir = if killed == 0 {
                 config.dir.clone()
@@ -138,6 +146,7 @@ pub(super) fn judge(
                     summaries.len(),
                     last_dir.display()
                 ),
+                timing: false,
             });
         }
         _ => {}
@@ -179,6 +188,7 @@ fn judge_stall(
         name: "the stall is reported (plant_stalled)",
         ok: reported && !holds_ms.is_empty(),
         detail: format!("holds {holds_ms:.1?} ms, plant_stalled events of {stalls:?} ticks"),
+        timing: false,
     });
     let hold_s = config.delay_s;
     if hold_s > COMMAND_TIMEOUT_S {
@@ -197,24 +207,28 @@ fn judge_stall(
                 "{:?} s after the stop (bound {bound} s)",
                 result.failsafe_after_s
             ),
+            timing: false,
         });
     }
     result.checks.push(Check {
         name: "never below the ground",
         ok: seen.lowest_z_in_failsafe > -0.05,
         detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
+        timing: false,
     });
     let (runs, ended, final_error) = last_flight(summaries);
     result.checks.push(Check {
         name: "one run, ended by the plant, back on the path",
         ok: runs == 1 && ended == "end_of_run" && final_error < 0.05,
         detail: format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
+        timing: false,
     });
     result.checks.push(Check {
         name: "normal again, tracking within 2 s of the thaw",
         ok: seen.recovered_at_s.len() >= config.faults as usize
             && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
         detail: format!("recovered after {:?} s", seen.recovered_at_s),
+        timing: false,
     });
     let log = std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
     let said = log.matches("no fresh state").count();
@@ -226,6 +240,7 @@ fn judge_stall(
             "{} commands; {said} stale-state reports for {} faults",
             seen.commands_while_plant_gone, config.faults
         ),
+        timing: false,
     });
 }
 

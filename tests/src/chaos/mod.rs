@@ -174,6 +174,10 @@ pub struct Check {
     pub name: &'static str,
     pub ok: bool,
     pub detail: String,
+    /// Its outcome is the machine's as much as the code's (how many deadlines a loaded 2-vCPU
+    /// guest misses in an outage): `quadloop-chaos` judges it (its figures are in
+    /// docs/reliability.md); the suite, which must pass on a busy machine, reports it only.
+    pub timing: bool,
 }
 
 /// What a trial measured.
@@ -217,7 +221,7 @@ const RECOVERED_M: f64 = 0.1;
 /// A trial of the fault tests, on a domain of its own named after `test` and with its files in a
 /// temporary directory (both removed when it ends): one SIGKILL of `target` 2 s into a 6 s
 /// flight, unless `settings` changes that. It fails the test unless every check passed (but the
-/// [`TIMING_CHECKS`], which it reports), the message `label`, the failed checks and the trial's
+/// [timing](Check::timing) checks, which it reports), the message `label`, the failed checks and the trial's
 /// table.
 pub fn passing_trial(
     test: &str,
@@ -240,11 +244,8 @@ pub fn passing_trial(
         dir: dir.path().join("trial"),
     });
     let r = run_trial(&config).expect("the trial runs");
-    let (timing, failed): (Vec<&Check>, Vec<&Check>) = r
-        .checks
-        .iter()
-        .filter(|c| !c.ok)
-        .partition(|c| TIMING_CHECKS.contains(&c.name));
+    let (timing, failed): (Vec<&Check>, Vec<&Check>) =
+        r.checks.iter().filter(|c| !c.ok).partition(|c| c.timing);
     for c in timing {
         eprintln!(
             "{label}: on this machine, {}: {} (judged by quadloop-chaos, not by the suite)",
@@ -258,12 +259,6 @@ pub fn passing_trial(
     );
     r
 }
-
-/// Checks whose outcome is the machine's as much as the code's: how many deadlines a loaded
-/// 2-vCPU guest misses in the 250 periods of an outage. `quadloop-chaos` judges them (its
-/// figures are in docs/reliability.md); the suite, which must pass on a busy machine, reports
-/// them only.
-pub const TIMING_CHECKS: [&str; 1] = ["the loop does not notice the monitor's death"];
 
 /// Runs one trial: a flight (or, for workers, a PSO run) with `config.faults` faults.
 pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
@@ -307,6 +302,7 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
             result.leaked_processes.len(),
             result.leaked_files.len()
         ),
+        timing: false,
     });
     let growth = result
         .shm_files_before_fault
@@ -319,6 +315,7 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
             "domain files before each fault: {:?}",
             result.shm_files_before_fault
         ),
+        timing: false,
     });
     // The lock file of a launch's domain outlives it (removing a lock file is a race with the
     // next holder); the runner's domains are its own, so it removes theirs.

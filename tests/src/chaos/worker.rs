@@ -155,6 +155,7 @@ pub(super) fn worker_trial(config: &TrialConfig, result: &mut TrialResult) -> st
         } else {
             "the tuner did not finish".into()
         },
+        timing: false,
     });
     result.checks.push(Check {
         name: "restarted",
@@ -163,6 +164,7 @@ pub(super) fn worker_trial(config: &TrialConfig, result: &mut TrialResult) -> st
             "{} of {} faults restarted",
             result.restarts_ok, config.faults
         ),
+        timing: false,
     });
     result.samples_unaccounted = 0;
     Ok(())
