@@ -3,7 +3,7 @@
 # cargo-mutants changes one operator, constant or return value at a time and runs the crate's
 # tests; a mutant that no test catches ("missed") is a law no test pins. Not part of CI.
 #
-#   scripts/mutants.sh                    # laws, model and scoring (about an hour)
+#   scripts/mutants.sh                    # laws, model and scoring (42 min on 2 quiet cores)
 #   scripts/mutants.sh laws kinematics    # the groups named (see below)
 #   scripts/mutants.sh laws -- --iterate  # anything after -- goes to cargo mutants
 #
@@ -22,7 +22,8 @@ declare -A files=(
   [kinematics]="plant/src/attitude.rs"
   [failsafe]="plant/src/failsafe.rs"
 )
-# The default fits in about an hour on 2 cores; kinematics and failsafe add as much again.
+# The default took 42 min with -j 2 on 2 quiet cores (docs/testing.md); kinematics and failsafe
+# add about as much again.
 default=(laws model scoring)
 lib_only=(scoring)
 
@@ -37,6 +38,8 @@ while (($#)); do
   esac
 done
 ((${#groups[@]})) || groups=("${default[@]}")
+# Two mutants at a time (one per core) unless told otherwise.
+[[ " ${extra[*]} " == *" -j"* || " ${extra[*]} " == *" --jobs"* ]] || extra=(--jobs 2 "${extra[@]}")
 
 # One run per kind of test scope: one baseline build each, mutants in source order. The
 # scoring group runs its crates' unit tests only: the tuner's integration tests fly processes

@@ -556,6 +556,44 @@ fn check_bsmc_position_lyapunov(vehicle: &VehicleParams) {
     assert!(gains.position.k1[0] * largest_z2 > 1e6 * V_DOT_TOLERANCE);
 }
 
+/// **BSMC, on the reference at rest**: `z1 = z2 = 0` on every channel, so the law is the
+/// hover: thrust `m g` (no drag at rest), no torque, a level setpoint. Here `sign(z2) = 0`, the
+/// one value where `k1 sign z2` and `k1 / sign z2` differ.
+#[test]
+fn bsmc_on_the_reference_at_rest_commands_the_hover() {
+    let vehicle = VehicleParams {
+        mass_kg: 1.4,
+        ..VEHICLE
+    };
+    let mut controller = Bsmc::new(bsmc_gains(), &vehicle);
+    let state = State {
+        position_m: Vector3::new(0.5, -0.25, 2.0),
+        velocity_m_s: Vector3::zeros(),
+        attitude: attitude::from_yaw(0.0),
+        body_rate_rad_s: Vector3::zeros(),
+        rotor_speed_rad_s: Vector4::repeat(vehicle.hover_rotor_speed_rad_s()),
+    };
+    let reference = ReferencePoint {
+        position_m: state.position_m,
+        velocity_m_s: Vector3::zeros(),
+        acceleration_m_s2: Vector3::zeros(),
+        jerk_m_s3: Vector3::zeros(),
+        yaw_rad: 0.0,
+    };
+    let out = controller.update(&input(0.0, &state, &reference));
+    let hover_n = vehicle.mass_kg * vehicle.gravity_m_s2;
+    assert!(
+        (out.wrench.thrust_n - hover_n).abs() < 1e-12 && out.wrench.torque_n_m.norm() < 1e-12,
+        "{:?}, hover {hover_n} N",
+        out.wrench
+    );
+    let level = out.attitude_setpoint;
+    assert!(
+        (level.w - 1.0).abs() < 1e-15 && level.imag().norm() < 1e-15,
+        "{level:?}"
+    );
+}
+
 /// **BSMC, attitude**: its design model takes the body rates for the ZYX Euler rates,
 /// `φ̇ = ω`, with the rotational dynamics of the nominal model, `J ω̇ = τ - ω × Jω + J_p Ω_r
 /// (q, -p, 0) - C_a ω`, at fixed unequal rotor speeds (`Ω_r ≠ 0`). The position is held off a
