@@ -39,7 +39,11 @@ while (($#)); do
 done
 ((${#groups[@]})) || groups=("${default[@]}")
 # Two mutants at a time (one per core) unless told otherwise.
-[[ " ${extra[*]} " == *" -j"* || " ${extra[*]} " == *" --jobs"* ]] || extra=(--jobs 2 "${extra[@]}")
+jobs_given=0
+for a in "${extra[@]}"; do
+  case "$a" in -j|-j[0-9]*|--jobs|--jobs=*) jobs_given=1 ;; esac
+done
+((jobs_given)) || extra=(--jobs 2 "${extra[@]}")
 
 # One run per kind of test scope: one baseline build each, mutants in source order. The
 # scoring group runs its crates' unit tests only: the tuner's integration tests fly processes

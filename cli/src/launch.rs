@@ -89,7 +89,9 @@ pub enum LaunchError {
 impl LaunchError {
     pub fn exit_code(&self) -> u8 {
         match self {
-            LaunchError::Supervisor(SupervisorError::DomainTaken { .. }) => 2,
+            LaunchError::Supervisor(
+                SupervisorError::DomainTaken { .. } | SupervisorError::ForeignLock { .. },
+            ) => 2,
             LaunchError::Supervisor(_) => 1,
             _ => 2,
         }

@@ -59,7 +59,8 @@ pub struct Recorded {
 pub struct Recorder {
     sender: Option<SyncSender<Entry>>,
     writer: Option<JoinHandle<Result<Recorded, MonitorError>>>,
-    /// Rows dropped because the disk fell more than [`QUEUE`] rows behind.
+    /// Rows and events the writer did not take: the disk fell more than [`QUEUE`] rows behind,
+    /// or the writer stopped on an error (which [`finish`](Recorder::finish) returns).
     pub dropped: u64,
 }
 

@@ -62,7 +62,11 @@ def main():
     pid = Pid()
     command = CommandSample()
     last = None  # (run_id, tick) of the last state answered
+    last_seq = 0  # seq of the last state taken
     sent = 0
+    # States never taken: a latest-value reader descheduled skips to the newest. With the
+    # commands sent they account for every state the plant published (the tests check it).
+    skipped = 0
     runs = 0
     compute_ns = []
     started = time.monotonic()
@@ -88,6 +92,8 @@ def main():
             h, b = state.header, state.body
             if last is not None and h.run_id == last[0] and h.tick <= last[1]:
                 continue
+            skipped += h.seq - (last_seq + 1 if last is not None and h.run_id == last[0] else 0)
+            last_seq = h.seq
             if state.is_end_of_run():
                 if h.flags & state_flags.SERVING:
                     last = (h.run_id, h.tick)
@@ -142,8 +148,8 @@ def main():
         p50 = compute_ns[len(compute_ns) // 2] / 1e3
         p99 = compute_ns[min(len(compute_ns) - 1, int(len(compute_ns) * 0.99))] / 1e3
         print(
-            f"controller.py: {sent} commands over {runs} run(s), compute p50 {p50:.1f} µs "
-            f"p99 {p99:.1f} µs",
+            f"controller.py: {sent} commands over {runs} run(s), {skipped} states skipped, "
+            f"compute p50 {p50:.1f} µs p99 {p99:.1f} µs",
             file=sys.stderr,
         )
     return 0

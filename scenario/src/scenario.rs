@@ -161,10 +161,22 @@ impl Validate for Scenario {
             return Err(c.invalid("name", "must not be empty"));
         }
         let chars = self.name.chars().count();
-        if chars > NAME_CHARS || self.name.chars().any(char::is_control) {
+        if chars > NAME_CHARS {
             return Err(c.invalid(
                 "name",
-                format!("must be at most {NAME_CHARS} characters and no control characters, got {chars} characters"),
+                format!("must be at most {NAME_CHARS} characters, got {chars}"),
+            ));
+        }
+        // The name becomes part of file names (`tuner evaluate`'s `<controller>-<name>-...`):
+        // no path separators, no `..`, nothing a terminal or a file system treats specially.
+        let allowed = |ch: char| ch.is_ascii_alphanumeric() || matches!(ch, '-' | '_' | '.');
+        if !self.name.chars().all(allowed) || self.name.starts_with('.') {
+            return Err(c.invalid(
+                "name",
+                format!(
+                    "must be ASCII letters, digits, `-`, `_` and `.`, not starting with `.`, got {:?}",
+                    self.name
+                ),
             ));
         }
         c.within("duration_s", self.duration_s, DURATION_S)?;

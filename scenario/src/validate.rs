@@ -138,24 +138,32 @@ pub fn read_config_file(path: &std::path::Path) -> Result<String, ConfigError> {
         path: path.to_path_buf(),
         source,
     };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if !meta.is_file() {
-        return Err(io(std::io::Error::new(
+    let not_regular = || {
+        io(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
             "not a regular file",
-        )));
+        ))
+    };
+    if !std::fs::metadata(path).map_err(io)?.is_file() {
+        return Err(not_regular());
     }
-    if meta.len() > crate::ranges::CONFIG_FILE_BYTES {
+    let file = std::fs::File::open(path).map_err(io)?;
+    if !file.metadata().map_err(io)?.is_file() {
+        return Err(not_regular());
+    }
+    // The size is judged on what is read, not on what the metadata said: the file may grow in
+    // between, and some files (in /proc) say 0.
+    let limit = crate::ranges::CONFIG_FILE_BYTES;
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut std::io::Read::take(file, limit + 1), &mut text)
+        .map_err(io)?;
+    if text.len() as u64 > limit {
         return Err(io(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
-            format!(
-                "{} bytes, more than the {} a configuration file may have",
-                meta.len(),
-                crate::ranges::CONFIG_FILE_BYTES
-            ),
+            format!("more than the {limit} bytes a configuration file may have"),
         )));
     }
-    std::fs::read_to_string(path).map_err(io)
+    Ok(text)
 }
 
 /// Parses TOML into `T` and validates it; parse errors keep the parser's message, which names the

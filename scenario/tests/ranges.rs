@@ -398,15 +398,22 @@ fn only_a_regular_file_is_read_so_a_fifo_cannot_block_the_launch() {
 #[test]
 fn a_name_is_short_and_printable_and_a_file_is_small() {
     let at_limit = "n".repeat(ranges::NAME_CHARS);
-    let name_line = |name: &str| format!("name = {name:?}");
+    let name_line = |name: &str| format!("name = {}", toml::Value::String(name.to_string()));
     assert!(nominal_toml_with("name = \"nominal\"", &name_line(&at_limit)).is_ok());
-    for name in [
-        format!("{at_limit}n"),
-        "tab\tname".to_string(),
-        "x".repeat(5 << 20),
+    assert!(nominal_toml_with("name = \"nominal\"", &name_line("mass-inertial_2.b")).is_ok());
+    for (name, why) in [
+        (format!("{at_limit}n"), "at most 64 characters"),
+        ("x".repeat(5 << 20), "at most 64 characters"),
+        ("tab\tname".to_string(), "ASCII letters"),
+        // It names files: no way out of the output directory, no hidden file.
+        ("../../escape".to_string(), "ASCII letters"),
+        ("a/b".to_string(), "ASCII letters"),
+        (".hidden".to_string(), "not starting with `.`"),
+        ("r\u{202e}txt".to_string(), "ASCII letters"),
     ] {
         let err = nominal_toml_with("name = \"nominal\"", &name_line(&name)).unwrap_err();
-        assert!(err.to_string().contains("`name`"), "{err}");
+        let text = err.to_string();
+        assert!(text.contains("`name`") && text.contains(why), "{text}");
     }
 
     // A file above the limit is refused before it is read, whatever it holds.

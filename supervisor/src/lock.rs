@@ -33,17 +33,29 @@ impl DomainLock {
     pub fn acquire(domain: &Domain) -> Result<DomainLock, SupervisorError> {
         let path = Self::path(domain);
         let io = |what: &str| SupervisorError::io(format!("{what} {}", path.display()));
-        let mut file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .mode(0o600)
-            // /tmp is everyone's: a link planted at the lock's name must not make the launch
-            // truncate the file it points to, and a file planted there is not ours to trust.
-            .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-            .open(&path)
-            .map_err(io("opening (not following a symbolic link)"))?;
+        // /tmp is everyone's: a link planted at the lock's name must not make the launch
+        // truncate the file it points to, and a file planted there is not ours to trust. An
+        // existing file is opened without O_CREAT: with `fs.protected_regular` (systemd's default)
+        // O_CREAT on another user's file in sticky /tmp fails even for root, and the owner check
+        // below would never be reached.
+        let open = |create: bool| {
+            OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create_new(create)
+                .mode(0o600)
+                .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+                .open(&path)
+        };
+        let mut file = match open(false) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => match open(true) {
+                // Another launch created it in between.
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => open(false),
+                created => created,
+            },
+            opened => opened,
+        }
+        .map_err(io("opening (not following a symbolic link)"))?;
         let uid = rustix::fs::fstat(&file)
             .map_err(|e| io("reading")(e.into()))?
             .st_uid;

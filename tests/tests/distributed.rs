@@ -568,8 +568,13 @@ impl Observer {
         }
     }
 
-    /// Reads states until one published after `since_ns` is in `mode` and has been since
-    /// `held_ns` before it, or `deadline_ns` passes; returns that state's publish stamp.
+    /// Reads states until one of a period after `since_ns` is in `mode` and has been since
+    /// `held_ns` before it, or `deadline_ns` passes; returns that state's period deadline.
+    ///
+    /// The period's deadline, not the publish stamp: the watchdog judges on the deadlines'
+    /// clock, and a plant descheduled on a loaded machine flies the late period in that mode all
+    /// the same (its lateness is the wake latency, the benchmark's figure). A stamp of 255.8 ms
+    /// after a cut was once seen under stress-ng for a FAILSAFE decided within the bound.
     fn until_mode(
         &mut self,
         mode: u32,
@@ -583,12 +588,17 @@ impl Observer {
                 self.ended |= s.is_end_of_run() && s.header.flags & state_flags::STOPPED == 0;
                 let h = &s.header;
                 self.last = Some(s);
-                if h.publish_stamp_ns <= since_ns || h.mode != mode {
+                let period_ns = if h.deadline_ns == 0 {
+                    h.publish_stamp_ns
+                } else {
+                    h.deadline_ns
+                };
+                if period_ns <= since_ns || h.mode != mode {
                     entered = None;
                     continue;
                 }
-                let at = *entered.get_or_insert(h.publish_stamp_ns);
-                if h.publish_stamp_ns - at >= held_ns {
+                let at = *entered.get_or_insert(period_ns);
+                if period_ns - at >= held_ns {
                     return Some(at);
                 }
             }
@@ -599,13 +609,13 @@ impl Observer {
         }
     }
 
-    /// The publish stamp of the first FAILSAFE state published after `since_ns`, within 5 s;
+    /// The deadline of the first FAILSAFE period after `since_ns`, within 5 s;
     /// else the test fails, saying `what` and the last state.
     fn failsafe_after(&mut self, since_ns: u64, what: &str) -> u64 {
         self.entered(mode::FAILSAFE, since_ns, 5_000_000_000, what)
     }
 
-    /// The publish stamp of the first NORMAL state published after `since_ns`, within 10 s;
+    /// The deadline of the first NORMAL period after `since_ns`, within 10 s;
     /// else the test fails, saying `what` and the last state.
     fn normal_after(&mut self, since_ns: u64, what: &str) -> u64 {
         self.entered(mode::NORMAL, since_ns, 10_000_000_000, what)

@@ -203,19 +203,25 @@ fn the_python_controller_flies_the_helix_without_a_failsafe() {
     );
     let states = s["state"]["published"].as_u64().unwrap();
     assert!(states > 2500, "{states} states");
-    // Every command the Python controller says it sent reached the monitor. How many states it
-    // answered is the machine's (a latest-value reader descheduled skips to the newest: 98-99 %
-    // quiet, 97.98 % once under stress-ng --cpu 2), printed above and not judged here; that the
-    // loop stayed closed is judged by the absence of a failsafe, which 250 ms without a command
-    // would have brought.
+    // Every state the plant published was answered or skipped by the Python controller, by its
+    // own count (a latest-value reader descheduled skips to the newest: 1-2 % quiet, 2 % under
+    // stress-ng --cpu 2; how many is the machine's and is printed above, not judged), and the
+    // last one, END_OF_RUN, ended it. A controller that took states and left some unanswered
+    // fails this; that the loop stayed closed is judged by the absence of a failsafe.
     let stderr = String::from_utf8_lossy(&controller.stderr);
-    let sent: u64 = stderr
-        .split("controller.py: ")
-        .nth(1)
-        .and_then(|line| line.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no command count in {stderr}"));
-    assert_eq!(s["command"]["published"], sent);
+    let line = stderr
+        .lines()
+        .rfind(|l| l.starts_with("controller.py: "))
+        .unwrap_or_else(|| panic!("no summary line in {stderr}"));
+    let count = |after: &str| -> u64 {
+        line.split(after)
+            .next()
+            .and_then(|head| head.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no count before `{after}` in {line}"))
+    };
+    let (sent, skipped) = (count(" commands over"), count(" states skipped"));
+    assert_eq!(sent + skipped + 1, states, "{line}");
     assert_eq!(s["command"]["received"], sent);
     assert_eq!(s["command"]["lost"], 0);
     // The PID port tracks as the Rust PID does: ITAE 1.622-1.645 m s² and a final error of

@@ -174,6 +174,68 @@ fn the_pipeline_route_gives_the_in_process_fitness() {
     assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
 }
 
+/// Issue 10, item 8: a pipeline episode whose states were lost on the bus is an error, not a
+/// score of the part that arrived. The tuner is stopped (SIGSTOP) for 150 ms at a time, longer
+/// than a lockstep episode takes to fly (5000 states at tens of µs each), so the plant flies on
+/// and overflows the tuner's 2048-state inbox; resumed, the tuner finds the gap.
+#[test]
+fn a_pipeline_episode_with_states_lost_on_the_bus_is_not_scored() {
+    use rustix::process::{Pid, Signal, kill_process};
+    let dir = tempfile::tempdir().unwrap();
+    let domain = unique_domain("psogap");
+    let mut p = Processes::default();
+    let out = dir.path().join("pipeline");
+    let pid = p.spawn(
+        "pipeline",
+        &mut tuner(&[
+            "pso",
+            "--seed",
+            "3",
+            "--via",
+            "pipeline",
+            "--domain",
+            &domain,
+            "--particles",
+            "3",
+            "--iterations",
+            "200",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+    );
+    let pid = Pid::from_raw(pid as i32).unwrap();
+    let exited = || {
+        std::fs::read_to_string(format!("/proc/{}/stat", pid.as_raw_nonzero())).map_or(
+            true,
+            |stat| {
+                stat.rsplit(')')
+                    .next()
+                    .is_some_and(|rest| rest.trim_start().starts_with('Z'))
+            },
+        )
+    };
+    // The fault's own timing, not a wait for something to happen: up to 200 stops.
+    for _ in 0..200 {
+        if exited() {
+            break;
+        }
+        let _ = kill_process(pid, Signal::STOP);
+        std::thread::sleep(Duration::from_millis(150));
+        let _ = kill_process(pid, Signal::CONT);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = p.output("pipeline", TIMEOUT);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "a gap must fail the run: {err}");
+    assert!(err.contains("lost on the bus; not scored"), "{err}");
+    assert!(
+        !out.join("pso.json").exists(),
+        "no result is written for a failed run"
+    );
+    assert_eq!(processes_on(&domain), Vec::<String>::new());
+    assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
+}
+
 /// Waits on the bus for a command satisfying `pred`.
 fn await_command(
     commands: &bus::Inbox<CommandSample>,

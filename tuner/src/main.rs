@@ -332,6 +332,10 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     let exe = std::env::current_exe()
         .map_err(|e| TunerError::Process(format!("cannot find the tuner binary: {e}")))?;
     let timeout = std::time::Duration::from_secs_f64(args.worker_timeout);
+    // The domain is this run's own unless shared: its files go when the run returns, failed or
+    // not (after the pipeline's processes, which the loop's scope drops first). A tuner killed
+    // by a signal leaves them to the next user of the domain (docs/reliability.md).
+    let _own_domain = (!shared).then(|| OwnDomain(domain.clone()));
     let mut runs = Vec::new();
     for &particles in &sizes {
         let config = args.swarm.config(particles);
@@ -395,9 +399,6 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         tune::write(&run_dir, &problem, &tuning)?;
         rt::show!("{}", tune::gains_table(&problem, &tuning, &paper));
         runs.push(tuning);
-    }
-    if !shared {
-        let _ = bus::cleanup::remove_leftovers(&domain);
     }
     if args.publish {
         let best = runs
@@ -465,5 +466,14 @@ fn main() -> ExitCode {
             rt::say!("tuner: {e}");
             ExitCode::from(e.exit_code() as u8)
         }
+    }
+}
+
+/// Removes a domain's files when dropped: a tuner's own domain is gone when the tuner is.
+struct OwnDomain(bus::Domain);
+
+impl Drop for OwnDomain {
+    fn drop(&mut self) {
+        let _ = bus::cleanup::remove_leftovers(&self.0);
     }
 }

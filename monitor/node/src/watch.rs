@@ -574,6 +574,10 @@ mod tests {
         }
         let allocations = rt::allocations() - before;
         assert_eq!(allocations, 0, "in 2000 periods");
+        // The counter counts in this test binary: a Box is one.
+        let before = rt::allocations();
+        drop(std::hint::black_box(Box::new(0u8)));
+        assert_eq!(rt::allocations() - before, 1);
         assert!(kinds(&w).is_empty(), "{:?}", w.judge.reasons());
         assert_eq!(recorder.dropped, 0);
         let recorded = recorder.finish().unwrap();
