@@ -162,8 +162,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     let verdict = verdict?;
     if let Verdict::Failed { reason, .. } = &verdict {
         rt::say!("launch: {reason}");
-        let [_, controller_log, plant_log] = PROCESS_LOGS;
-        for log in [plant_log, controller_log] {
+        for log in [PLANT_LOG, CONTROLLER_LOG] {
             tail(&out.join(log), 5);
         }
     }
@@ -192,11 +191,10 @@ fn fly(
         c
     };
     let mut m = command(monitor, &config.monitor_args);
-    let [monitor_out, controller_log, plant_log] = PROCESS_LOGS;
-    m.arg("--out").arg(out).stdout(log(monitor_out)?);
+    m.arg("--out").arg(out).stdout(log(MONITOR_OUT)?);
     procs.push(Proc::spawn("monitor", &mut m)?);
     let mut c = command(controller, &config.controller_args);
-    c.stderr(log(controller_log)?);
+    c.stderr(log(CONTROLLER_LOG)?);
     procs.push(Proc::spawn("controller", &mut c)?);
     match supervisor::await_nodes(&config.domain, procs, READY_TIMEOUT_NS, Some(stop)) {
         Ok(()) => {}
@@ -210,7 +208,7 @@ fn fly(
         Err(e) => return Err(e.into()),
     }
     let mut p = command(plant, &config.plant_args);
-    p.stderr(log(plant_log)?);
+    p.stderr(log(PLANT_LOG)?);
     procs.push(Proc::spawn("plant", &mut p)?);
 
     // Until the plant ends (or something fails, or a signal comes).
@@ -343,7 +341,10 @@ fn prepare_out_dir(dir: &Path) -> Result<File, LaunchError> {
 }
 
 /// The processes' own output, which the launch writes beside the monitor's record.
-const PROCESS_LOGS: [&str; 3] = ["monitor.out", "controller.log", "plant.log"];
+const MONITOR_OUT: &str = "monitor.out";
+const CONTROLLER_LOG: &str = "controller.log";
+const PLANT_LOG: &str = "plant.log";
+const PROCESS_LOGS: [&str; 3] = [MONITOR_OUT, CONTROLLER_LOG, PLANT_LOG];
 
 /// A new directory `runs/<stamp>` (or `<stamp>-2`, `-3`, ... when a launch in the same second
 /// took it), created here so that two launches never share one.

@@ -379,7 +379,8 @@ fn every_real_quadrotor_from_a_crazyflie_to_100_kg_is_accepted() {
 
 #[test]
 fn only_a_regular_file_is_read_so_a_fifo_cannot_block_the_launch() {
-    let dir = tempfile_dir("scenario-fifo");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
     let fifo = dir.join("fifo.toml");
     let made = std::process::Command::new("mkfifo")
         .arg(&fifo)
@@ -389,7 +390,6 @@ fn only_a_regular_file_is_read_so_a_fifo_cannot_block_the_launch() {
     // Opening the FIFO would block until a writer came: none ever does.
     let fifo_err = Scenario::load(fifo.to_str().unwrap()).unwrap_err();
     let dir_err = Scenario::load(dir.join(".").to_str().unwrap()).unwrap_err();
-    std::fs::remove_dir_all(&dir).unwrap();
     for err in [fifo_err, dir_err] {
         assert!(err.to_string().contains("not a regular file"), "{err}");
     }
@@ -417,7 +417,8 @@ fn a_name_is_short_and_printable_and_a_file_is_small() {
     }
 
     // A file above the limit is refused before it is read, whatever it holds.
-    let dir = tempfile_dir("scenario-size");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
     let big = dir.join("big.toml");
     let text = include_str!("../../scenarios/nominal.toml");
     let padding = "#".repeat(ranges::CONFIG_FILE_BYTES as usize - text.len());
@@ -425,7 +426,6 @@ fn a_name_is_short_and_printable_and_a_file_is_small() {
     let at_limit_loads = Scenario::load(big.to_str().unwrap());
     std::fs::write(&big, format!("{text}{padding}#")).unwrap();
     let above_err = Scenario::load(big.to_str().unwrap()).unwrap_err();
-    std::fs::remove_dir_all(&dir).unwrap();
     assert!(at_limit_loads.is_ok(), "{:?}", at_limit_loads.err());
     assert!(
         above_err
@@ -433,10 +433,4 @@ fn a_name_is_short_and_printable_and_a_file_is_small() {
             .contains("a configuration file may have"),
         "{above_err}"
     );
-}
-
-fn tempfile_dir(tag: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }

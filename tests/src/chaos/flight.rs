@@ -213,31 +213,26 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
     for p in &mut procs {
         p.stop();
     }
-    result.checks.push(Check {
-        name: "every process finished",
-        ok: failures.is_empty() && !timed_out,
-        detail: if timed_out {
+    result.checks.push(Check::judged(
+        "every process finished",
+        failures.is_empty() && !timed_out,
+        if timed_out {
             "the trial timed out".into()
         } else {
             failures.join("; ")
         },
-        timing: false,
-    });
-    result.checks.push(Check {
-        name: "restarted",
-        ok: result.restarts_ok == config.faults && result.restarts == config.faults,
-        detail: format!(
+    ));
+    result.checks.push(Check::judged(
+        "restarted",
+        result.restarts_ok == config.faults && result.restarts == config.faults,
+        format!(
             "{} of {} faults restarted",
             result.restarts_ok, config.faults
         ),
-        timing: false,
-    });
-    result.checks.push(Check {
-        name: "no NaN",
-        ok: seen.states_finite,
-        detail: String::new(),
-        timing: false,
-    });
+    ));
+    result
+        .checks
+        .push(Check::judged("no NaN", seen.states_finite, String::new()));
     super::judge::judge(config, &seen, &outage_misses, result);
     Ok(())
 }

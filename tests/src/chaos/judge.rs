@@ -26,50 +26,46 @@ pub(super) fn judge(
     }
     result.samples_lost = lost;
     result.samples_unaccounted = unaccounted;
-    result.checks.push(Check {
-        name: "every sample accounted for",
-        ok: unaccounted == 0 && !summaries.is_empty(),
-        detail: format!(
+    result.checks.push(Check::judged(
+        "every sample accounted for",
+        unaccounted == 0 && !summaries.is_empty(),
+        format!(
             "{} monitor summaries, {lost} lost, {unaccounted} unaccounted",
             summaries.len()
         ),
-        timing: false,
-    });
+    ));
     result.recovered_after_s = seen.recovered_at_s.clone();
 
     match config.target {
         Target::Controller => {
             result.failsafe_after_s = failsafe_after_s(seen, &result.fault_at_s, PERIOD_S);
             let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S;
-            result.checks.push(Check {
-                name: "failsafe within timeout + 2 periods",
-                ok: result.failsafe_after_s.len() == config.faults as usize
+            result.checks.push(Check::judged(
+                "failsafe within timeout + 2 periods",
+                result.failsafe_after_s.len() == config.faults as usize
                     && result.failsafe_after_s.iter().all(|&t| t <= bound),
-                detail: format!("{:?} s (bound {bound} s)", result.failsafe_after_s),
-                timing: false,
-            });
-            result.checks.push(Check {
-                name: "never below the ground",
-                ok: seen.lowest_z_in_failsafe > -0.05,
-                detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
-                timing: false,
-            });
+                format!("{:?} s (bound {bound} s)", result.failsafe_after_s),
+            ));
+            result.checks.push(Check::judged(
+                "never below the ground",
+                seen.lowest_z_in_failsafe > -0.05,
+                format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
+            ));
             let back = seen
                 .mode_changes
                 .iter()
                 .filter(|(_, m)| *m == mode::NORMAL)
                 .count();
-            result.checks.push(Check {
-                name: "normal again, tracking within 2 s",
-                ok: back >= config.faults as usize
+            result.checks.push(Check::judged(
+                "normal again, tracking within 2 s",
+                back >= config.faults as usize
                     && seen.recovered_at_s.len() >= config.faults as usize
                     && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
-                detail: format!(
+                format!(
                     "{back} returns to normal, recovered after {:?} s",
                     seen.recovered_at_s
                 ),
-                timing: false,
-            });
+            ));
         }
         Target::Plant if config.fault == Fault::Stop => {
             judge_stall(config, seen, &summaries, result)
@@ -78,37 +74,30 @@ pub(super) fn judge(
             let log =
                 std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
             let reported = log.matches("no fresh state").count();
-            result.checks.push(Check {
-                name: "controller silent while the plant is gone, and says so",
-                ok: seen.commands_while_plant_gone == 0 && reported >= config.faults as usize,
-                detail: format!(
+            result.checks.push(Check::judged(
+                "controller silent while the plant is gone, and says so",
+                seen.commands_while_plant_gone == 0 && reported >= config.faults as usize,
+                format!(
                     "{} commands; {reported} stale-state reports for {} faults",
                     seen.commands_while_plant_gone, config.faults
                 ),
-                timing: false,
-            });
+            ));
             let (runs, ended, final_error) = last_flight(&summaries);
-            result.checks.push(Check {
-                name: "the flight restarts cleanly",
-                ok: runs == 1 + u64::from(config.faults)
-                    && ended == "end_of_run"
-                    && final_error < 0.05,
-                detail: format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
-                timing: false,
-            });
+            result.checks.push(Check::judged(
+                "the flight restarts cleanly",
+                runs == 1 + u64::from(config.faults) && ended == "end_of_run" && final_error < 0.05,
+                format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
+            ));
         }
         Target::Monitor => {
             let extra = outage_misses.iter().sum::<u64>();
             let outage_periods = (config.delay_s / PERIOD_S) as u64 * u64::from(config.faults);
-            result.checks.push(Check {
-                name: "the loop does not notice the monitor's death",
+            result.checks.push(Check::timing(
                 // A handful of misses per second is this VM's own rate; the monitor must add none.
-                ok: extra as f64 <= 2.0 + 0.01 * outage_periods as f64,
-                detail: format!(
-                    "{extra} deadline misses in {outage_periods} periods without a monitor"
-                ),
-                timing: true,
-            });
+                "the loop does not notice the monitor's death",
+                extra as f64 <= 2.0 + 0.01 * outage_periods as f64,
+                format!("{extra} deadline misses in {outage_periods} periods without a monitor"),
+            ));
             // A SIGKILLed monitor writes no summary, only its CSV so far; each new one writes its
             // files into the next `attach-<n>/`, so only the last monitor's summary exists.
             let killed = if config.fault == Fault::Kill {
@@ -124,12 +113,11 @@ pub(super) fn judge(
                 .iter()
                 .map(|d| csv_valid(&d.join("samples.csv")))
                 .collect();
-            result.checks.push(Check {
-                name: "the killed monitors' CSVs are valid",
-                ok: valid.is_ok(),
-                detail: valid.map(|v| v.join(", ")).unwrap_or_else(|e| e),
-                timing: false,
-            });
+            result.checks.push(Check::judged(
+                "the killed monitors' CSVs are valid",
+                valid.is_ok(),
+                valid.map(|v| v.join(", ")).unwrap_or_else(|e| e),
+            ));
             let last_dir = if killed == 0 {
                 config.dir.clone()
             } else {
@@ -138,16 +126,15 @@ pub(super) fn judge(
             let attached = summaries.len() == 1
                 && last_dir.join("summary.json").exists()
                 && summaries[0]["state"]["received"].as_u64().unwrap_or(0) > 0;
-            result.checks.push(Check {
-                name: "a new monitor re-attaches",
-                ok: attached,
-                detail: format!(
+            result.checks.push(Check::judged(
+                "a new monitor re-attaches",
+                attached,
+                format!(
                     "{} summaries, the last in {}",
                     summaries.len(),
                     last_dir.display()
                 ),
-                timing: false,
-            });
+            ));
         }
         _ => {}
     }
@@ -184,64 +171,58 @@ fn judge_stall(
                 .iter()
                 .any(|&t| t as f64 >= h * 1e-3 / PERIOD_S - 3.0)
         });
-    result.checks.push(Check {
-        name: "the stall is reported (plant_stalled)",
-        ok: reported && !holds_ms.is_empty(),
-        detail: format!("holds {holds_ms:.1?} ms, plant_stalled events of {stalls:?} ticks"),
-        timing: false,
-    });
+    result.checks.push(Check::judged(
+        "the stall is reported (plant_stalled)",
+        reported && !holds_ms.is_empty(),
+        format!("holds {holds_ms:.1?} ms, plant_stalled events of {stalls:?} ticks"),
+    ));
     let hold_s = config.delay_s;
     if hold_s > COMMAND_TIMEOUT_S {
         result.failsafe_after_s = failsafe_after_s(seen, &result.fault_at_s, 2.0 * PERIOD_S);
         // The fault time is the runner's estimate from the newest state (5 ms polls), so the
         // bound has the poll interval beside the two periods.
         let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
-        result.checks.push(Check {
-            name: "the failsafe flies the stall from the command timeout on",
-            ok: result.failsafe_after_s.len() == config.faults as usize
+        result.checks.push(Check::judged(
+            "the failsafe flies the stall from the command timeout on",
+            result.failsafe_after_s.len() == config.faults as usize
                 && result
                     .failsafe_after_s
                     .iter()
                     .all(|&t| (COMMAND_TIMEOUT_S - 0.01..=bound).contains(&t)),
-            detail: format!(
+            format!(
                 "{:?} s after the stop (bound {bound} s)",
                 result.failsafe_after_s
             ),
-            timing: false,
-        });
+        ));
     }
-    result.checks.push(Check {
-        name: "never below the ground",
-        ok: seen.lowest_z_in_failsafe > -0.05,
-        detail: format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
-        timing: false,
-    });
+    result.checks.push(Check::judged(
+        "never below the ground",
+        seen.lowest_z_in_failsafe > -0.05,
+        format!("lowest z in failsafe {:.3} m", seen.lowest_z_in_failsafe),
+    ));
     let (runs, ended, final_error) = last_flight(summaries);
-    result.checks.push(Check {
-        name: "one run, ended by the plant, back on the path",
-        ok: runs == 1 && ended == "end_of_run" && final_error < 0.05,
-        detail: format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
-        timing: false,
-    });
-    result.checks.push(Check {
-        name: "normal again, tracking within 2 s of the thaw",
-        ok: seen.recovered_at_s.len() >= config.faults as usize
+    result.checks.push(Check::judged(
+        "one run, ended by the plant, back on the path",
+        runs == 1 && ended == "end_of_run" && final_error < 0.05,
+        format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
+    ));
+    result.checks.push(Check::judged(
+        "normal again, tracking within 2 s of the thaw",
+        seen.recovered_at_s.len() >= config.faults as usize
             && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
-        detail: format!("recovered after {:?} s", seen.recovered_at_s),
-        timing: false,
-    });
+        format!("recovered after {:?} s", seen.recovered_at_s),
+    ));
     let log = std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
     let said = log.matches("no fresh state").count();
-    result.checks.push(Check {
-        name: "controller silent while the plant is frozen",
-        ok: seen.commands_while_plant_gone == 0
+    result.checks.push(Check::judged(
+        "controller silent while the plant is frozen",
+        seen.commands_while_plant_gone == 0
             && (hold_s <= COMMAND_TIMEOUT_S || said >= config.faults as usize),
-        detail: format!(
+        format!(
             "{} commands; {said} stale-state reports for {} faults",
             seen.commands_while_plant_gone, config.faults
         ),
-        timing: false,
-    });
+    ));
 }
 
 /// From each fault to the first FAILSAFE entry at most `early_s` before it (the fault time is an

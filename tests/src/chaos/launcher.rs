@@ -206,12 +206,7 @@ fn await_gone(pids: &[u32], since_ns: u64) -> Option<u64> {
 }
 
 fn check(result: &mut TrialResult, name: &'static str, ok: bool, detail: String) {
-    result.checks.push(Check {
-        name,
-        ok,
-        detail,
-        timing: false,
-    });
+    result.checks.push(Check::judged(name, ok, detail));
 }
 
 /// The orphans check: every one of `pids` (there must be `expected`) gone within 1 s.

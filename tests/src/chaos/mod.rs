@@ -180,6 +180,26 @@ pub struct Check {
     pub timing: bool,
 }
 
+impl Check {
+    /// A check the suite judges.
+    pub fn judged(name: &'static str, ok: bool, detail: String) -> Check {
+        Check {
+            name,
+            ok,
+            detail,
+            timing: false,
+        }
+    }
+
+    /// A [timing](Check::timing) check: judged by `quadloop-chaos`, reported by the suite.
+    pub fn timing(name: &'static str, ok: bool, detail: String) -> Check {
+        Check {
+            timing: true,
+            ..Check::judged(name, ok, detail)
+        }
+    }
+}
+
 /// What a trial measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrialResult {
@@ -294,29 +314,27 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
     // What iceoryx2's own clean-up missed counts as leaked, though the runner removed it.
     result.leaked_files = [leftovers.stale_removed, leftovers.remaining_files].concat();
     let leaks = result.leaked_processes.len() + result.leaked_files.len();
-    result.checks.push(Check {
-        name: "nothing left behind",
-        ok: leaks == 0,
-        detail: format!(
+    result.checks.push(Check::judged(
+        "nothing left behind",
+        leaks == 0,
+        format!(
             "{} processes, {} files",
             result.leaked_processes.len(),
             result.leaked_files.len()
         ),
-        timing: false,
-    });
+    ));
     let growth = result
         .shm_files_before_fault
         .windows(2)
         .any(|w| w[1] > w[0]);
-    result.checks.push(Check {
-        name: "shared memory does not grow",
-        ok: !growth,
-        detail: format!(
+    result.checks.push(Check::judged(
+        "shared memory does not grow",
+        !growth,
+        format!(
             "domain files before each fault: {:?}",
             result.shm_files_before_fault
         ),
-        timing: false,
-    });
+    ));
     // The lock file of a launch's domain outlives it (removing a lock file is a race with the
     // next holder); the runner's domains are its own, so it removes theirs.
     if config.target.is_launch_fault() {

@@ -147,25 +147,23 @@ pub(super) fn worker_trial(config: &TrialConfig, result: &mut TrialResult) -> st
     let same = finished
         && pso_result(&reference).is_some()
         && pso_result(&reference) == pso_result(&disturbed);
-    result.checks.push(Check {
-        name: "the PSO result is the undisturbed one",
-        ok: same,
-        detail: if finished {
+    result.checks.push(Check::judged(
+        "the PSO result is the undisturbed one",
+        same,
+        if finished {
             String::new()
         } else {
             "the tuner did not finish".into()
         },
-        timing: false,
-    });
-    result.checks.push(Check {
-        name: "restarted",
-        ok: result.restarts_ok == config.faults,
-        detail: format!(
+    ));
+    result.checks.push(Check::judged(
+        "restarted",
+        result.restarts_ok == config.faults,
+        format!(
             "{} of {} faults restarted",
             result.restarts_ok, config.faults
         ),
-        timing: false,
-    });
+    ));
     result.samples_unaccounted = 0;
     Ok(())
 }
