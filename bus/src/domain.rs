@@ -85,6 +85,11 @@ impl Domain {
         {
             return Err(invalid("may only contain a-z, 0-9, '_' and '-'"));
         }
+        // Every process takes the domain as the value of `--domain`: one that began with `-`
+        // would be read as a flag.
+        if name.starts_with('-') {
+            return Err(invalid("must not start with '-'"));
+        }
         Ok(Domain(name.to_string()))
     }
 
@@ -139,6 +144,9 @@ mod tests {
         assert!(Domain::new("").is_err());
         assert!(Domain::new("Has Space").is_err());
         assert!(Domain::new(&"x".repeat(33)).is_err());
+        // It is passed as `--domain <name>`: a leading `-` would be read as a flag.
+        assert!(Domain::new("-x").is_err());
+        assert!(Domain::new("x-").is_ok());
     }
 
     #[test]

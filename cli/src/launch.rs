@@ -191,7 +191,9 @@ fn fly(
         c
     };
     let mut m = command(monitor, &config.monitor_args);
-    m.arg("--out").arg(out).stdout(log(MONITOR_OUT)?);
+    let mut out_arg = std::ffi::OsString::from("--out=");
+    out_arg.push(out);
+    m.arg(out_arg).stdout(log(MONITOR_OUT)?);
     procs.push(Proc::spawn("monitor", &mut m)?);
     let mut c = command(controller, &config.controller_args);
     c.stderr(log(CONTROLLER_LOG)?);
@@ -338,6 +340,12 @@ fn prepare_out_dir(dir: &Path) -> Result<File, LaunchError> {
     File::create(&probe).map_err(unwritable)?;
     std::fs::remove_file(&probe).map_err(unwritable)?;
     Ok(taken)
+}
+
+/// `--name=value`: one argument, so that a value beginning with `-` (a negative duration, a file
+/// or directory named `-x`) reaches the process as the flag's value and is judged there.
+pub fn opt(name: &str, value: impl std::fmt::Display) -> String {
+    format!("--{name}={value}")
 }
 
 /// The processes' own output, which the launch writes beside the monitor's record.

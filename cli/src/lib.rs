@@ -4,4 +4,4 @@
 
 pub mod launch;
 
-pub use launch::{LaunchConfig, LaunchError, Verdict, fresh_run_dir, launch};
+pub use launch::{LaunchConfig, LaunchError, Verdict, fresh_run_dir, launch, opt};

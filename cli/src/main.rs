@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use bus::{DEFAULT_DOMAIN, Domain};
 use clap::{Args, Parser, Subcommand};
-use quadloop::{LaunchConfig, Verdict, fresh_run_dir, launch};
+use quadloop::{LaunchConfig, Verdict, fresh_run_dir, launch, opt};
 use scenario::Scenario;
 use supervisor::Stop;
 
@@ -67,7 +67,7 @@ struct LaunchArgs {
     #[arg(long)]
     allow_idle_states: bool,
     /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_miss_rate: Option<f64>,
     /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both.
     #[arg(long, default_value = "mcap", value_parser = ["mcap", "csv", "both"])]
@@ -76,7 +76,7 @@ struct LaunchArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "ADDR")]
     foxglove: Option<String>,
     /// How long the plant waits for each command, µs.
-    #[arg(long, default_value = "1000")]
+    #[arg(long, default_value = "1000", allow_negative_numbers = true)]
     command_budget_us: String,
     /// Where plant, controller and monitor are [default: beside this binary, or
     /// $QUADLOOP_BIN_DIR].
@@ -226,10 +226,4 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         controller_args: controller,
         monitor_args: monitor,
     })
-}
-
-/// `--name=value`: one argument, so that a value beginning with `-` (a negative duration, a file
-/// named `-x.toml`) reaches the process as the flag's value and is judged there.
-fn opt(name: &str, value: impl std::fmt::Display) -> String {
-    format!("--{name}={value}")
 }

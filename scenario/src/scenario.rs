@@ -182,6 +182,15 @@ impl Validate for Scenario {
         c.within("duration_s", self.duration_s, DURATION_S)?;
         c.within("dt_s", self.dt_s, DT_S)?;
         let steps = (self.duration_s / self.dt_s).round();
+        if steps < 1.0 {
+            return Err(c.invalid(
+                "duration_s",
+                format!(
+                    "must be at least one period (dt_s = {} s), got {}",
+                    self.dt_s, self.duration_s
+                ),
+            ));
+        }
         if (steps * self.dt_s - self.duration_s).abs() > 1e-9 * self.duration_s.max(1.0) {
             return Err(c.invalid(
                 "duration_s",

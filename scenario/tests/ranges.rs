@@ -434,3 +434,13 @@ fn a_name_is_short_and_printable_and_a_file_is_small() {
         "{above_err}"
     );
 }
+
+#[test]
+fn a_flight_is_at_least_one_period() {
+    // 1e-9 s passed the whole-number check (its rounding tolerance) and flew no period.
+    for d in [1e-9, 1e-300] {
+        let err = nominal().with_duration(d).unwrap_err().to_string();
+        assert!(err.contains("at least one period"), "{err}");
+    }
+    assert_eq!(nominal().with_duration(0.002).unwrap().steps(), 1);
+}

@@ -251,12 +251,16 @@ fn bad_input_fails_before_anything_flies() {
         nominal.replace("mass_kg = 1.0\ngravity", "mass_kg = -1.0\ngravity"),
     )
     .unwrap();
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 12] = [
         (&["--controller", "lqr"], "--controller"),
         // A negative duration given either way reaches the plant as one value, checked there.
         (&["--duration=-1"], "duration_s"),
         (&["--duration", "-1"], "duration_s"),
         (&["--duration", "1e12"], "duration_s"),
+        // Less than one 2 ms period: nothing would fly.
+        (&["--duration", "1e-9"], "at least one period"),
+        (&["--max-miss-rate", "-0.1"], "--max-miss-rate"),
+        (&["--command-budget-us", "-5"], "--command-budget-us"),
         (
             &["--command-budget-us", "99999999999"],
             "--command-budget-us",
@@ -282,6 +286,29 @@ fn bad_input_fails_before_anything_flies() {
         assert!(!out.exists(), "{args:?}: nothing is written for bad input");
         assert_nothing_left(&domain);
     }
+}
+
+/// A relative `--out` that begins with `-` is a directory like any other: it reaches the
+/// monitor as the value of `--out`, not as a flag of its own.
+#[test]
+fn an_out_directory_named_like_a_flag_is_flown_into() {
+    let dir = tempfile::tempdir().unwrap();
+    let domain = unique_domain("dashout");
+    let mut p = Processes::default();
+    let mut command = launch(&[
+        "--domain",
+        &domain,
+        "--lockstep",
+        "--duration",
+        "0.2",
+        "--out=-run",
+    ]);
+    command.current_dir(dir.path());
+    p.spawn("launch", &mut command);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&dir.path().join("-run"))["verdict"], "clean");
+    assert_nothing_left(&domain);
 }
 
 #[test]

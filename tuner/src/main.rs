@@ -307,10 +307,10 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             effort_weight: args.effort_weight,
         },
     };
-    if !(args.worker_timeout.is_finite() && args.worker_timeout > 0.0) {
+    if !(args.worker_timeout > 0.0 && args.worker_timeout <= 86_400.0) {
         return Err(invalid(
             "--worker-timeout",
-            format!("must be > 0, got {}", args.worker_timeout),
+            format!("must be within (0, 86400] s, got {}", args.worker_timeout),
         ));
     }
     let shared = args.attach || args.publish;

@@ -57,9 +57,9 @@ fn main() -> ExitCode {
     if cli.cleanup {
         return cleanup(&domain);
     }
-    if !(cli.status_every.is_finite() && cli.status_every >= 0.0) {
+    if !(cli.status_every >= 0.0 && cli.status_every <= 86_400.0) {
         rt::say!(
-            "monitor: --status-every must be >= 0, got {}",
+            "monitor: --status-every must be within [0, 86400] s, got {}",
             cli.status_every
         );
         return ExitCode::from(2);

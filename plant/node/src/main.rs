@@ -114,9 +114,10 @@ fn configure(cli: &Cli) -> Result<PlantConfig, String> {
     if let Some(d) = cli.duration {
         scenario = scenario.with_duration(d).map_err(|e| e.to_string())?;
     }
-    if !(cli.ready_timeout.is_finite() && cli.ready_timeout > 0.0) {
+    // At most a day, the longest flight: `Duration` would overflow on absurd values.
+    if !(cli.ready_timeout > 0.0 && cli.ready_timeout <= 86_400.0) {
         return Err(format!(
-            "--ready-timeout must be > 0, got {}",
+            "--ready-timeout must be within (0, 86400] s, got {}",
             cli.ready_timeout
         ));
     }
