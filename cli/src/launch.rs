@@ -78,6 +78,16 @@ pub enum LaunchError {
     OutUsed { path: PathBuf, file: &'static str },
     #[error("--out {}: another launch is writing into it; give a new directory", path.display())]
     OutTaken { path: PathBuf },
+    #[error(
+        "--out {}: {} is a link (symbolic, or one of several hard links); the flight's files would \
+         be written through it; give a new directory",
+        path.display(),
+        name.display()
+    )]
+    OutLinked {
+        path: PathBuf,
+        name: std::ffi::OsString,
+    },
     #[error("domain `{domain}` has live iceoryx2 nodes ({nodes}); pick another with --domain")]
     DomainInUse { domain: String, nodes: String },
     #[error("{} is missing: build it with `cargo build --release --workspace`", path.display())]
@@ -90,7 +100,9 @@ impl LaunchError {
     pub fn exit_code(&self) -> u8 {
         match self {
             LaunchError::Supervisor(
-                SupervisorError::DomainTaken { .. } | SupervisorError::ForeignLock { .. },
+                SupervisorError::DomainTaken { .. }
+                | SupervisorError::ForeignLock { .. }
+                | SupervisorError::SuspectLock { .. },
             ) => 2,
             LaunchError::Supervisor(_) => 1,
             _ => 2,
@@ -335,6 +347,19 @@ fn prepare_out_dir(dir: &Path) -> Result<File, LaunchError> {
             path: dir.to_path_buf(),
             file,
         });
+    }
+    // Every file the monitor writes (summary, plots, histograms as well as the record) is
+    // opened by name: a link planted in the directory would carry them elsewhere.
+    for entry in std::fs::read_dir(dir).map_err(unwritable)? {
+        let entry = entry.map_err(unwritable)?;
+        let meta = entry.path().symlink_metadata().map_err(unwritable)?;
+        let hard_linked = meta.is_file() && std::os::unix::fs::MetadataExt::nlink(&meta) > 1;
+        if meta.file_type().is_symlink() || hard_linked {
+            return Err(LaunchError::OutLinked {
+                path: dir.to_path_buf(),
+                name: entry.file_name(),
+            });
+        }
     }
     let probe = dir.join(".write-test");
     File::create(&probe).map_err(unwritable)?;

@@ -75,9 +75,9 @@ struct LaunchArgs {
     /// Serve the flight live over Foxglove's WebSocket protocol on ADDR (host:port).
     #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "ADDR")]
     foxglove: Option<String>,
-    /// How long the plant waits for each command, µs.
-    #[arg(long, default_value = "1000", allow_negative_numbers = true)]
-    command_budget_us: String,
+    /// How long the plant waits for each command, µs [default: half the period].
+    #[arg(long, allow_negative_numbers = true)]
+    command_budget_us: Option<String>,
     /// Where plant, controller and monitor are [default: beside this binary, or
     /// $QUADLOOP_BIN_DIR].
     #[arg(long)]
@@ -171,11 +171,10 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         a.wait,
         if a.lockstep { ", lockstep" } else { "" }
     );
-    let mut plant = vec![
-        opt("scenario", &a.scenario),
-        "--await-monitor".into(),
-        opt("command-budget-us", &a.command_budget_us),
-    ];
+    let mut plant = vec![opt("scenario", &a.scenario), "--await-monitor".into()];
+    if let Some(b) = &a.command_budget_us {
+        plant.push(opt("command-budget-us", b));
+    }
     let mut controller = vec![
         opt("controller", &a.controller),
         opt("scenario", &a.scenario),

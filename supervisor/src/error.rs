@@ -26,6 +26,11 @@ pub enum SupervisorError {
     DomainTaken { domain: String, holder: String },
     #[error("{} is owned by uid {uid}, not by this user: not a lock to trust", path.display())]
     ForeignLock { path: std::path::PathBuf, uid: u32 },
+    #[error("{} {reason}: not a lock to trust", path.display())]
+    SuspectLock {
+        path: std::path::PathBuf,
+        reason: &'static str,
+    },
 }
 
 impl SupervisorError {

@@ -56,20 +56,36 @@ impl DomainLock {
             opened => opened,
         }
         .map_err(io("opening (not following a symbolic link)"))?;
-        let uid = rustix::fs::fstat(&file)
-            .map_err(|e| io("reading")(e.into()))?
-            .st_uid;
+        let stat = rustix::fs::fstat(&file).map_err(|e| io("reading")(e.into()))?;
+        let uid = stat.st_uid;
         if uid != rustix::process::geteuid().as_raw() {
             return Err(SupervisorError::ForeignLock { path, uid });
         }
+        // O_NOFOLLOW stops symbolic links only: a hard link planted at the name would have the
+        // launch truncate the file it shares (and a FIFO or device is no lock file either).
+        let regular = rustix::fs::FileType::from_raw_mode(stat.st_mode).is_file();
+        if !regular || stat.st_nlink != 1 {
+            return Err(SupervisorError::SuspectLock {
+                path,
+                reason: if regular {
+                    "has other hard links"
+                } else {
+                    "is not a regular file"
+                },
+            });
+        }
         if !take_exclusive(&file) {
+            // The holder writes its pid; anything else (a file planted with text meant for the
+            // terminal) is not repeated.
             let mut holder = String::new();
-            let _ = file.read_to_string(&mut holder);
+            let _ = (&file).take(16).read_to_string(&mut holder);
+            let pid = holder.trim();
             return Err(SupervisorError::DomainTaken {
                 domain: domain.name().to_string(),
-                holder: match holder.trim() {
-                    "" => "unknown".to_string(),
-                    pid => pid.to_string(),
+                holder: if !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) {
+                    pid.to_string()
+                } else {
+                    "unknown".to_string()
                 },
             });
         }
@@ -140,10 +156,38 @@ mod tests {
     }
 
     #[test]
+    fn a_hard_link_planted_at_the_locks_name_is_refused_and_its_target_untouched() {
+        let domain = Domain::new(&format!("lockhard{}", std::process::id())).unwrap();
+        let dir = tempfile_dir("lockhard");
+        let victim = dir.join("victim.txt");
+        std::fs::write(&victim, "IMPORTANT\n").unwrap();
+        let path = DomainLock::path(&domain);
+        let _ = std::fs::remove_file(&path);
+        std::fs::hard_link(&victim, &path).unwrap();
+        let refused = DomainLock::acquire(&domain);
+        let target = std::fs::read_to_string(&victim).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let _ = std::fs::remove_dir_all(&dir);
+        match refused {
+            Err(SupervisorError::SuspectLock { reason, .. }) => {
+                assert_eq!(reason, "has other hard links")
+            }
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+        assert_eq!(target, "IMPORTANT\n");
+    }
+
+    /// A directory beside the lock files (a hard link cannot cross file systems).
+    fn tempfile_dir(tag: &str) -> PathBuf {
+        let dir = PathBuf::from(format!("/tmp/{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
     fn a_link_planted_at_the_locks_name_is_refused_and_its_target_untouched() {
         let domain = Domain::new(&format!("locklink{}", std::process::id())).unwrap();
-        let dir = std::env::temp_dir().join(format!("locklink-victim-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = tempfile_dir("locklink-victim");
         let victim = dir.join("victim.txt");
         std::fs::write(&victim, "IMPORTANT\n").unwrap();
         let path = DomainLock::path(&domain);

@@ -288,6 +288,63 @@ fn bad_input_fails_before_anything_flies() {
     }
 }
 
+/// A 1 kHz scenario is accepted with the default command budget (half the period); a fixed
+/// 1000 µs default refused every period of 1 ms or less.
+#[test]
+fn the_default_command_budget_follows_the_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let fast = dir.path().join("fast.toml");
+    let nominal = Scenario::builtin("nominal").unwrap().to_toml();
+    assert!(nominal.contains("dt_s = 0.002\n"));
+    std::fs::write(&fast, nominal.replace("dt_s = 0.002\n", "dt_s = 0.001\n")).unwrap();
+    let o = std::process::Command::new(quadloop_tests::binary("plant"))
+        .args(["--scenario", fast.to_str().unwrap(), "--check"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// Links planted in `--out` under the names of the monitor's other files (the summary, the
+/// plots) would have the flight written outside it: refused before anything flies.
+#[test]
+fn an_out_directory_holding_a_link_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let victim = dir.path().join("victim.txt");
+    std::fs::write(&victim, "PRECIOUS\n").unwrap();
+    for (name, hard) in [("summary.txt", false), ("tracking.svg", true)] {
+        let domain = unique_domain("linkedout");
+        let out = dir.path().join(&*domain);
+        std::fs::create_dir(&out).unwrap();
+        if hard {
+            std::fs::hard_link(&victim, out.join(name)).unwrap();
+        } else {
+            std::os::unix::fs::symlink(&victim, out.join(name)).unwrap();
+        }
+        let mut p = Processes::default();
+        p.spawn(
+            "launch",
+            &mut launch(&[
+                "--domain",
+                &domain,
+                "--lockstep",
+                "--duration",
+                "0.2",
+                "--out",
+                out.to_str().unwrap(),
+            ]),
+        );
+        let o = p.output("launch", LAUNCH_TIMEOUT);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("{name} is a link")),
+            "{}",
+            stderr(&o)
+        );
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "PRECIOUS\n");
+        assert_nothing_left(&domain);
+    }
+}
+
 /// A relative `--out` that begins with `-` is a directory like any other: it reaches the
 /// monitor as the value of `--out`, not as a flag of its own.
 #[test]

@@ -33,9 +33,9 @@ struct Cli {
     #[arg(long)]
     serve: bool,
     /// How long after a state its command may arrive before the last one is held, µs (less
-    /// than the period).
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=100_000))]
-    command_budget_us: u64,
+    /// than the period) [default: half the period, 1000 at the paper's 2 ms].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    command_budget_us: Option<u64>,
     /// Without a fresh command for this long, the failsafe (hover, then land) flies, ms.
     #[arg(long, default_value_t = 250, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     command_timeout_ms: u64,
@@ -122,16 +122,17 @@ fn configure(cli: &Cli) -> Result<PlantConfig, String> {
         ));
     }
     let period_us = (scenario.dt_s * 1e6).round() as u64;
-    if cli.command_budget_us >= period_us {
+    let command_budget_us = cli.command_budget_us.unwrap_or((period_us / 2).max(1));
+    if command_budget_us >= period_us {
         return Err(format!(
             "--command-budget-us must be within 1..{period_us} (the period), got {}",
-            cli.command_budget_us
+            command_budget_us
         ));
     }
-    if cli.command_timeout_ms * 1000 <= cli.command_budget_us {
+    if cli.command_timeout_ms * 1000 <= command_budget_us {
         return Err(format!(
             "--command-timeout-ms must exceed the command budget ({} µs), got {} ms",
-            cli.command_budget_us, cli.command_timeout_ms
+            command_budget_us, cli.command_timeout_ms
         ));
     }
     Ok(PlantConfig {
@@ -139,7 +140,7 @@ fn configure(cli: &Cli) -> Result<PlantConfig, String> {
         scenario,
         lockstep: cli.lockstep || cli.serve,
         serve: cli.serve,
-        command_budget_ns: cli.command_budget_us * 1000,
+        command_budget_ns: command_budget_us * 1000,
         command_timeout_ns: cli.command_timeout_ms * 1_000_000,
         recovery_commands: cli.recovery_commands,
         handover_periods: ((cli.handover_ms * 1000) / period_us).max(1) as u32,
