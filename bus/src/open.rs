@@ -2,6 +2,7 @@
 
 use std::fmt::Debug;
 use std::marker::PhantomData;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -26,6 +27,11 @@ const MAX_NODES: usize = 16;
 /// Deepest subscriber queue a topic allows: 4 s of a 2 ms loop, so an off-path reader such as the
 /// monitor can be stalled that long without losing a sample.
 pub const DEEP_BUFFER: usize = 2048;
+
+/// How long [`Outbox::linger`] waits for the readers to leave: long beside a reader's pause on
+/// this machine (~100 ms), short beside a reader that never leaves on END_OF_RUN (a bridge, a
+/// dead process's port).
+pub const LINGER_NS: u64 = 2_000_000_000;
 /// How often an open that fails transiently (a concurrent cleanup of a dead node's service) is
 /// retried before it is reported.
 const OPEN_ATTEMPTS: u32 = 50;
@@ -322,6 +328,26 @@ impl<T: Payload> Outbox<T> {
 
     pub fn publisher_count(&self) -> usize {
         self.service.dynamic_config().number_of_publishers()
+    }
+
+    /// Keeps what was published on the bus until every subscriber has left, `stop` is set, or
+    /// [`LINGER_NS`] has passed; returns whether they all left. iceoryx2 hands a subscriber a
+    /// publisher's samples only while that publisher exists (the subscriber connects to it when
+    /// it next receives): a reader that had not looked yet when its publisher ended, such as a
+    /// monitor descheduled through a lockstep flight of a few milliseconds, would find nothing.
+    /// A process's own subscribers on the topic count: drop them first.
+    pub fn linger(&self, stop: &AtomicBool) -> bool {
+        let until = rt::now_ns() + LINGER_NS;
+        loop {
+            if self.subscriber_count() == 0 {
+                return true;
+            }
+            if rt::now_ns() >= until || stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            // The count has no event of its own; look again shortly.
+            rt::sleep_until_ns(rt::now_ns() + 1_000_000);
+        }
     }
 
     fn error<E>(&self, action: &'static str, e: E) -> BusError

@@ -157,6 +157,92 @@ fn losses_are_the_readers_gaps_and_agree_with_the_publishers_own_count() {
     assert_eq!(s["unaccounted"], 0);
 }
 
+/// iceoryx2 hands a subscriber a publisher's samples only while that publisher exists (the
+/// subscriber connects to it when it next receives). A reader that had not looked at the bus yet
+/// when a short flight ended, such as a monitor descheduled through a lockstep flight of a few
+/// milliseconds, found nothing, and the launch called the flight incomplete (one lockstep launch
+/// in two on a quiet machine). The plant and the controller keep their samples on the bus until
+/// their readers have left.
+#[test]
+fn a_reader_that_first_looks_after_the_flight_still_gets_all_of_it() {
+    let domain = unique_domain("latereader");
+    let d = Domain::new(&domain).unwrap();
+    // The observer takes the monitor's place: subscribed before the plant starts, as the plant's
+    // --await-monitor asks, and reading nothing until the flight is over.
+    let observer = Bus::open(&d, "observer").unwrap();
+    let commands = observer
+        .polled_inbox::<CommandSample>(Depth::Every)
+        .unwrap();
+    let states = observer.polled_inbox::<StateSample>(Depth::Every).unwrap();
+    let mut p = Processes::default();
+    for (name, args) in [
+        ("controller", &["--rt-priority", "0"][..]),
+        (
+            "plant",
+            &[
+                "--await-monitor",
+                "--lockstep",
+                "--duration",
+                "0.2",
+                "--rt-priority",
+                "0",
+            ][..],
+        ),
+    ] {
+        p.spawn(
+            name,
+            std::process::Command::new(binary(name))
+                .args(["--domain", &domain])
+                .args(args)
+                .stdin(std::process::Stdio::null())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped()),
+        );
+    }
+    // The flight is over once the plant and the controller have left each other's topics (the
+    // controller on END_OF_RUN): the observer is the last reader of both.
+    let deadline = rt::now_ns() + 60_000_000_000;
+    while states.publisher_count() < 1
+        || commands.publisher_count() < 1
+        || states.subscriber_count() > 1
+        || commands.subscriber_count() > 1
+    {
+        assert!(rt::now_ns() < deadline, "the flight never ended");
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    let mut seqs = Vec::new();
+    let mut ended = false;
+    while let Some(s) = states.take().unwrap() {
+        seqs.push(s.header.seq);
+        ended |= s.is_end_of_run();
+    }
+    let mut answered = 0;
+    while commands.take().unwrap().is_some() {
+        answered += 1;
+    }
+    drop((states, commands, observer));
+    let controller = p.output("controller", Duration::from_secs(60));
+    assert!(controller.status.success(), "{}", stderr(&controller));
+    let plant = p.output("plant", Duration::from_secs(60));
+    assert!(plant.status.success(), "{}", stderr(&plant));
+    // Every state, in order, the END_OF_RUN last; as many as the plant says it published.
+    assert!(ended, "no END_OF_RUN among {} states", seqs.len());
+    assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<_>>());
+    let said = |o: &std::process::Output, what: &str| -> usize {
+        let text = stderr(o);
+        text.split(what)
+            .next()
+            .and_then(|head| head.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no count before '{what}' in {text}"))
+    };
+    assert_eq!(seqs.len(), said(&plant, " states published"));
+    // 0.2 s of 2 ms periods, and a command for each.
+    assert_eq!(seqs.len(), 101);
+    assert_eq!(answered, said(&controller, " commands over"));
+    assert_eq!(answered, 100);
+}
+
 #[test]
 fn a_second_publisher_on_the_loops_topics_is_refused() {
     let domain = unique_domain("secondpub");

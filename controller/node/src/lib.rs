@@ -133,7 +133,8 @@ impl LiveGains {
     }
 }
 
-/// Answers states until the plant's END_OF_RUN or `stop`.
+/// Answers states until the plant's END_OF_RUN or `stop`; after an END_OF_RUN its commands stay
+/// on the bus until their readers have left ([`bus::Outbox::linger`]).
 ///
 /// A state is answered once (a newer tick of the same run, or a new run); a new run (the plant
 /// restarted) resets the controller first. `dt` is the number of ticks since the last answered
@@ -301,6 +302,11 @@ pub fn run(
     }
     if report.commands > 0 {
         report.loop_allocations = rt::allocations() - allocations_at_first;
+    }
+    if report.ended {
+        // The plant, which lingers too, waits for this reader to leave.
+        drop((states, gains_topic));
+        commands.linger(stop);
     }
     Ok(report)
 }

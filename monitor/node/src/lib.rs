@@ -165,6 +165,8 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
         }
     };
 
+    // Leaving the topics lets the plant, which keeps its states on the bus for its readers, end.
+    drop((states, commands, watcher, bus));
     for e in &watch.events[events_recorded..] {
         recorder.event(e);
     }

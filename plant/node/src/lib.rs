@@ -87,7 +87,8 @@ pub enum PlantError {
 /// count a deadline miss), integrate one period with the command held. If the plant wakes a
 /// whole period or more late (this VM stalls a vCPU for up to ~100 ms), the periods it could not
 /// serve are integrated with the held command, so simulated time stays locked to wall time, and
-/// counted as missed ticks. After the last period a final state flagged END_OF_RUN is published.
+/// counted as missed ticks. After the last period a final state flagged END_OF_RUN is published,
+/// and the plant stays on the bus until its readers have left ([`bus::Outbox::linger`]).
 pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, PlantError> {
     let bus = Bus::open(&config.domain, "plant")?;
     let states = bus.outbox::<StateSample>()?;
@@ -100,7 +101,11 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
     };
     await_peers(config, &states, &commands, stop)?;
     let Some(episodes) = episodes else {
-        return fly(config, &states, &commands, EpisodeSample::default(), stop);
+        let report = fly(config, &states, &commands, EpisodeSample::default(), stop)?;
+        // The controller, which lingers too, waits for this reader to leave.
+        drop(commands);
+        states.linger(stop);
+        return Ok(report);
     };
     let mut total = PlantReport::default();
     let mut last_id = 0;
