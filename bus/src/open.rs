@@ -28,10 +28,12 @@ const MAX_NODES: usize = 16;
 /// monitor can be stalled that long without losing a sample.
 pub const DEEP_BUFFER: usize = 2048;
 
-/// How long [`Outbox::linger`] waits for the readers to leave: long beside a reader's pause on
-/// this machine (~100 ms), short beside a reader that never leaves on END_OF_RUN (a bridge, a
-/// dead process's port).
+/// How long [`Bus::linger_while`] waits for a reader to leave: long beside a reader's pause on
+/// this machine (~100 ms), short beside the end of a flight.
 pub const LINGER_NS: u64 = 2_000_000_000;
+
+/// How often [`Bus::linger_while`] lists the domain's nodes (a listing costs ~0.4 ms).
+const LINGER_LOOK_NS: u64 = 5_000_000;
 /// How often an open that fails transiently (a concurrent cleanup of a dead node's service) is
 /// retried before it is reported.
 const OPEN_ATTEMPTS: u32 = 50;
@@ -132,6 +134,30 @@ impl Bus {
             domain: domain.clone(),
             node,
         })
+    }
+
+    /// Keeps this process's samples on the bus while a node named `reader` is alive on the
+    /// domain, until `stop` is set or [`LINGER_NS`] has passed; returns whether the reader left.
+    /// iceoryx2 hands a subscriber a publisher's samples only while that publisher exists (the
+    /// subscriber connects to it when it next receives): a monitor that had not looked yet when
+    /// the flight ended, descheduled through a lockstep flight of a few milliseconds, say, would
+    /// find nothing. Only `reader` is waited for: a bridge or an observer that stays subscribed
+    /// does not hold the process, and a dead node is not alive.
+    pub fn linger_while(&self, reader: &str, stop: &AtomicBool) -> Result<bool, BusError> {
+        let until = rt::now_ns() + LINGER_NS;
+        loop {
+            if !crate::cleanup::alive_node_names(&self.domain)?
+                .iter()
+                .any(|n| n == reader)
+            {
+                return Ok(true);
+            }
+            if rt::now_ns() >= until || stop.load(Ordering::Relaxed) {
+                return Ok(false);
+            }
+            // Node lists have no event of their own; look again shortly.
+            rt::sleep_until_ns(rt::now_ns() + LINGER_LOOK_NS);
+        }
     }
 
     pub fn domain(&self) -> &Domain {
@@ -328,26 +354,6 @@ impl<T: Payload> Outbox<T> {
 
     pub fn publisher_count(&self) -> usize {
         self.service.dynamic_config().number_of_publishers()
-    }
-
-    /// Keeps what was published on the bus until every subscriber has left, `stop` is set, or
-    /// [`LINGER_NS`] has passed; returns whether they all left. iceoryx2 hands a subscriber a
-    /// publisher's samples only while that publisher exists (the subscriber connects to it when
-    /// it next receives): a reader that had not looked yet when its publisher ended, such as a
-    /// monitor descheduled through a lockstep flight of a few milliseconds, would find nothing.
-    /// A process's own subscribers on the topic count: drop them first.
-    pub fn linger(&self, stop: &AtomicBool) -> bool {
-        let until = rt::now_ns() + LINGER_NS;
-        loop {
-            if self.subscriber_count() == 0 {
-                return true;
-            }
-            if rt::now_ns() >= until || stop.load(Ordering::Relaxed) {
-                return false;
-            }
-            // The count has no event of its own; look again shortly.
-            rt::sleep_until_ns(rt::now_ns() + 1_000_000);
-        }
     }
 
     fn error<E>(&self, action: &'static str, e: E) -> BusError

@@ -12,7 +12,7 @@ use supervisor::{DomainLock, Proc, Stop, SupervisorError, Waited};
 
 /// How long monitor and controller have to be on the bus.
 const READY_TIMEOUT_NS: u64 = 10_000_000_000;
-/// How long controller and monitor have to finish after the plant's end of run.
+/// How long controller and monitor have to finish after the plant has exited.
 const FINISH_TIMEOUT_NS: u64 = 10_000_000_000;
 /// How much longer than its flight the plant may take before the launch gives up on it (a
 /// frozen plant, a machine that starves it).
@@ -264,7 +264,7 @@ fn fly(
                 return Ok(Verdict::Failed {
                     code: 1,
                     reason: format!(
-                        "{} did not finish within 10 s of the end of the run",
+                        "{} did not finish within 10 s of the plant's exit",
                         late.join(" and ")
                     ),
                 });

@@ -20,7 +20,8 @@ pub enum Corruption {
     UnexpectedFailsafe,
     /// More deadline misses than `--max-miss-rate` allows.
     MissRate,
-    /// The flight did not run to its end: the plant or the monitor was stopped before it.
+    /// The record is not the whole flight: the plant or the monitor was stopped before its end,
+    /// or the monitor did not see its start.
     Incomplete,
     /// Samples the publishers sent never reached the monitor: the record has holes.
     SamplesLost,

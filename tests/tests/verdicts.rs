@@ -162,14 +162,14 @@ fn losses_are_the_readers_gaps_and_agree_with_the_publishers_own_count() {
 /// when a short flight ended, such as a monitor descheduled through a lockstep flight of a few
 /// milliseconds, found nothing, and the launch called the flight incomplete (one lockstep launch
 /// in two on a quiet machine). The plant and the controller keep their samples on the bus until
-/// their readers have left.
+/// the monitor has left.
 #[test]
 fn a_reader_that_first_looks_after_the_flight_still_gets_all_of_it() {
     let domain = unique_domain("latereader");
     let d = Domain::new(&domain).unwrap();
-    // The observer takes the monitor's place: subscribed before the plant starts, as the plant's
-    // --await-monitor asks, and reading nothing until the flight is over.
-    let observer = Bus::open(&d, "observer").unwrap();
+    // The observer takes the monitor's place, and its name: subscribed before the plant starts,
+    // as the plant's --await-monitor asks, and reading nothing until the flight is over.
+    let observer = Bus::open(&d, "monitor").unwrap();
     let commands = observer
         .polled_inbox::<CommandSample>(Depth::Every)
         .unwrap();
@@ -202,11 +202,17 @@ fn a_reader_that_first_looks_after_the_flight_still_gets_all_of_it() {
     // The flight is over once the plant and the controller have left each other's topics (the
     // controller on END_OF_RUN): the observer is the last reader of both.
     let deadline = rt::now_ns() + 60_000_000_000;
-    while states.publisher_count() < 1
-        || commands.publisher_count() < 1
-        || states.subscriber_count() > 1
-        || commands.subscriber_count() > 1
-    {
+    let mut flying = false;
+    loop {
+        let publishing = states.publisher_count() == 1 && commands.publisher_count() == 1;
+        assert!(
+            publishing || !flying,
+            "plant or controller left the bus before its last reader looked: its samples are gone"
+        );
+        flying |= publishing;
+        if publishing && states.subscriber_count() == 1 && commands.subscriber_count() == 1 {
+            break;
+        }
         assert!(rt::now_ns() < deadline, "the flight never ended");
         rt::sleep_until_ns(rt::now_ns() + 2_000_000);
     }
@@ -241,6 +247,52 @@ fn a_reader_that_first_looks_after_the_flight_still_gets_all_of_it() {
     assert_eq!(seqs.len(), 101);
     assert_eq!(answered, said(&controller, " commands over"));
     assert_eq!(answered, 100);
+}
+
+/// A monitor started by hand on a flight under way records only its rest: its verdict says the
+/// record lacks the run's start (incomplete, exit 9), while the launch's own monitor, there from
+/// the first state, calls the same flight clean.
+#[test]
+fn a_monitor_started_mid_flight_says_its_record_lacks_the_start() {
+    let domain = unique_domain("latemonitor");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let late_out = dir.path().join("late");
+    let mut p = Processes::default();
+    launch_until(&mut p, &domain, &out, &["--duration", "3"], 1.0);
+    p.spawn(
+        "late monitor",
+        std::process::Command::new(binary("monitor"))
+            .args(["--domain", &domain, "--status-every", "0", "--out"])
+            .arg(&late_out)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped()),
+    );
+    let late = p.output("late monitor", Duration::from_secs(60));
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&out)["verdict"], "clean");
+    let incomplete = monitor::verdict::Corruption::Incomplete;
+    assert_eq!(
+        late.status.code(),
+        Some(i32::from(incomplete.exit_code())),
+        "{}",
+        stderr(&late)
+    );
+    let s = summary(&late_out);
+    assert_eq!(
+        s["reasons"].as_array().unwrap().len(),
+        1,
+        "{}",
+        s["reasons"]
+    );
+    assert_eq!(s["reasons"][0]["kind"], "incomplete");
+    let detail = s["reasons"][0]["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("the monitor did not see the flight from its start"),
+        "{detail}"
+    );
 }
 
 #[test]

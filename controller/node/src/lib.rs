@@ -134,7 +134,7 @@ impl LiveGains {
 }
 
 /// Answers states until the plant's END_OF_RUN or `stop`; after an END_OF_RUN its commands stay
-/// on the bus until their readers have left ([`bus::Outbox::linger`]).
+/// on the bus until the monitor has left ([`Bus::linger_while`]).
 ///
 /// A state is answered once (a newer tick of the same run, or a new run); a new run (the plant
 /// restarted) resets the controller first. `dt` is the number of ticks since the last answered
@@ -304,9 +304,13 @@ pub fn run(
         report.loop_allocations = rt::allocations() - allocations_at_first;
     }
     if report.ended {
-        // The plant, which lingers too, waits for this reader to leave.
+        // Off the topics it no longer reads: who is still subscribed says who still flies.
         drop((states, gains_topic));
-        commands.linger(stop);
+        if !bus.linger_while("monitor", stop)? && !stop.load(Ordering::Relaxed) {
+            rt::say!(
+                "controller: the monitor did not leave the bus after END_OF_RUN; leaving without it"
+            );
+        }
     }
     Ok(report)
 }

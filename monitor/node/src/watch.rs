@@ -98,6 +98,17 @@ impl Watch {
                 )
             });
         }
+        if self.last_state.is_none() && h.seq > 0 && !self.judge.expect_faults {
+            // The record lacks the run's start: this monitor joined the flight under way (started
+            // by hand), or its queue overflowed before it first looked.
+            self.judge.flag(Corruption::Incomplete, || {
+                format!(
+                    "the record starts at state {} (t = {:.3} s) of run {}: the monitor did not \
+                     see the flight from its start",
+                    h.seq, h.sim_time_s, h.run_id
+                )
+            });
+        }
         if !s.is_finite() {
             self.judge.flag(Corruption::NonFiniteState, || {
                 format!("state {} holds a non-finite value", h.seq)
@@ -490,6 +501,29 @@ mod tests {
             (c.published, c.received, c.lost, w.states.runs()),
             (5, 5, 0, 1)
         );
+    }
+
+    #[test]
+    fn a_record_without_the_runs_start_is_incomplete_unless_faults_are_injected() {
+        let mut w = Watch::default();
+        for seq in 0..3 {
+            w.on_state(&state(7, seq, seq));
+        }
+        assert!(kinds(&w).is_empty());
+        let mut late = Watch::default();
+        for seq in 1..3 {
+            late.on_state(&state(7, seq, seq));
+        }
+        assert_eq!(kinds(&late), [Corruption::Incomplete]);
+        assert!(
+            late.judge.reasons()[0]
+                .detail
+                .contains("starts at state 1 (t = 0.002 s) of run 7")
+        );
+        // A monitor restarted by the chaos runner joins under way by design.
+        let mut restarted = Watch::new(Judge::new(true, None), 0);
+        restarted.on_state(&state(7, 500, 500));
+        assert!(kinds(&restarted).is_empty());
     }
 
     #[test]

@@ -88,7 +88,7 @@ pub enum PlantError {
 /// whole period or more late (this VM stalls a vCPU for up to ~100 ms), the periods it could not
 /// serve are integrated with the held command, so simulated time stays locked to wall time, and
 /// counted as missed ticks. After the last period a final state flagged END_OF_RUN is published,
-/// and the plant stays on the bus until its readers have left ([`bus::Outbox::linger`]).
+/// and the plant stays on the bus until the monitor has left ([`Bus::linger_while`]).
 pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, PlantError> {
     let bus = Bus::open(&config.domain, "plant")?;
     let states = bus.outbox::<StateSample>()?;
@@ -102,9 +102,13 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
     await_peers(config, &states, &commands, stop)?;
     let Some(episodes) = episodes else {
         let report = fly(config, &states, &commands, EpisodeSample::default(), stop)?;
-        // The controller, which lingers too, waits for this reader to leave.
+        // Off the topic it no longer reads: who is still subscribed says who still flies.
         drop(commands);
-        states.linger(stop);
+        if !bus.linger_while("monitor", stop)? && !stop.load(Ordering::Relaxed) {
+            rt::say!(
+                "plant: the monitor did not leave the bus after END_OF_RUN; leaving without it"
+            );
+        }
         return Ok(report);
     };
     let mut total = PlantReport::default();
