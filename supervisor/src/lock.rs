@@ -110,6 +110,7 @@ pub fn take_exclusive(file: &File) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     #[test]
     fn a_second_lock_on_the_same_domain_is_refused_with_the_holders_pid() {
@@ -155,19 +156,31 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_hard_link_planted_at_the_locks_name_is_refused_and_its_target_untouched() {
-        let domain = Domain::new(&format!("lockhard{}", std::process::id())).unwrap();
-        let dir = tempfile_dir("lockhard");
+    /// Plants `plant(victim, lock path)` at the lock's name of a fresh domain, tries to take
+    /// the lock, cleans up; returns the attempt and the victim's contents afterwards. The
+    /// victim lives beside the lock files (a hard link cannot cross file systems).
+    fn acquire_over_planted(
+        tag: &str,
+        plant: fn(&Path, &Path) -> std::io::Result<()>,
+    ) -> (Result<DomainLock, SupervisorError>, String) {
+        let domain = Domain::new(&format!("{tag}{}", std::process::id())).unwrap();
+        let dir = PathBuf::from(format!("/tmp/{tag}-victim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
         let victim = dir.join("victim.txt");
         std::fs::write(&victim, "IMPORTANT\n").unwrap();
         let path = DomainLock::path(&domain);
         let _ = std::fs::remove_file(&path);
-        std::fs::hard_link(&victim, &path).unwrap();
+        plant(&victim, &path).unwrap();
         let refused = DomainLock::acquire(&domain);
         let target = std::fs::read_to_string(&victim).unwrap();
         let _ = std::fs::remove_file(&path);
         let _ = std::fs::remove_dir_all(&dir);
+        (refused, target)
+    }
+
+    #[test]
+    fn a_hard_link_planted_at_the_locks_name_is_refused_and_its_target_untouched() {
+        let (refused, target) = acquire_over_planted("lockhard", |v, p| std::fs::hard_link(v, p));
         match refused {
             Err(SupervisorError::SuspectLock { reason, .. }) => {
                 assert_eq!(reason, "has other hard links")
@@ -177,26 +190,10 @@ mod tests {
         assert_eq!(target, "IMPORTANT\n");
     }
 
-    /// A directory beside the lock files (a hard link cannot cross file systems).
-    fn tempfile_dir(tag: &str) -> PathBuf {
-        let dir = PathBuf::from(format!("/tmp/{tag}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
     #[test]
     fn a_link_planted_at_the_locks_name_is_refused_and_its_target_untouched() {
-        let domain = Domain::new(&format!("locklink{}", std::process::id())).unwrap();
-        let dir = tempfile_dir("locklink-victim");
-        let victim = dir.join("victim.txt");
-        std::fs::write(&victim, "IMPORTANT\n").unwrap();
-        let path = DomainLock::path(&domain);
-        let _ = std::fs::remove_file(&path);
-        std::os::unix::fs::symlink(&victim, &path).unwrap();
-        let refused = DomainLock::acquire(&domain);
-        let target = std::fs::read_to_string(&victim).unwrap();
-        let _ = std::fs::remove_file(&path);
-        let _ = std::fs::remove_dir_all(&dir);
+        let (refused, target) =
+            acquire_over_planted("locklink", |v, p| std::os::unix::fs::symlink(v, p));
         let err = refused.expect_err("a planted link is not a lock");
         assert!(err.to_string().contains("symbolic link"), "{err}");
         assert_eq!(target, "IMPORTANT\n");
