@@ -17,8 +17,13 @@ if [[ ${#missing[@]} -gt 0 ]]; then
 fi
 
 # QUADLOOP_BIN_DIR points at binaries built already (the tests use theirs); otherwise build.
+# A side of a flight over two hosts (--side plant|controller) needs the bridge, with Zenoh.
 if [[ -z "${QUADLOOP_BIN_DIR:-}" ]]; then
-  (cd "$root" && cargo build --release --quiet -p plant-node -p controller-node -p monitor-node -p quadloop)
+  packages=(-p plant-node -p controller-node -p monitor-node -p quadloop)
+  for arg in "$@"; do
+    [[ "$arg" == --side || "$arg" == --side=* ]] && packages+=(-p bridge)
+  done
+  (cd "$root" && cargo build --release --quiet "${packages[@]}")
   export QUADLOOP_BIN_DIR="$root/target/release"
 fi
 exec "$QUADLOOP_BIN_DIR/quadloop" launch --runs "$root/runs" "$@"

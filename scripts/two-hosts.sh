@@ -31,7 +31,9 @@ Options:
   --zenoh-config F   a Zenoh JSON5 file for the bridge (TLS, access control)
   -h, --help         this help
 
-Exit code: 0 when the side's work completed, 2 for bad input, 1 when a process failed.
+Exit code: plant and controller are `quadloop launch --side ...` and exit with its codes (0 for
+a clean flight, the monitor's verdict code otherwise, docs/reliability.md); the other sides 0
+when their work completed, 2 for bad input, 1 when a process failed.
 EOF
 }
 
@@ -61,9 +63,30 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 [[ "$count" =~ ^[12]$ ]] || { echo "two-hosts: --count must be 1 or 2, got '$count'" >&2; exit 2; }
-for b in plant controller monitor tuner quadloop-bridge; do
+for b in plant controller monitor tuner quadloop-bridge quadloop; do
   [[ -x "$bin/$b" ]] || { echo "two-hosts: $bin/$b is missing: cargo build --release --workspace" >&2; exit 2; }
 done
+
+# The loop's two sides are `quadloop launch --side ...`: it supervises the bridge with the other
+# processes (and starts it again should it die), judges the flight and cleans the domain.
+launch_side() {
+  local args=(launch --runs "$root/runs" --side "$1" --domain "$domain" --link "$link"
+    --scenario "$scenario")
+  [[ -n "$listen" ]] && args+=(--listen "$listen")
+  [[ -n "$connect" ]] && args+=(--connect "$connect")
+  [[ -n "$zenoh_config" ]] && args+=(--zenoh-config "$zenoh_config")
+  [[ -n "$duration" ]] && args+=(--duration "$duration")
+  [[ -n "$out" ]] && args+=(--out "$out")
+  exec "$bin/quadloop" "${args[@]}"
+}
+case "$side" in
+  controller)
+    [[ -n "$listen" ]] || { echo "two-hosts: controller needs --listen tcp/ADDR:PORT" >&2; exit 2; }
+    launch_side controller ;;
+  plant)
+    [[ -n "$connect" ]] || { echo "two-hosts: plant needs --controller tcp/HOST:PORT" >&2; exit 2; }
+    launch_side plant ;;
+esac
 
 pids=()
 cleanup() {
@@ -87,24 +110,6 @@ bridge() {
 }
 
 case "$side" in
-  controller)
-    [[ -n "$listen" ]] || { echo "two-hosts: controller needs --listen tcp/ADDR:PORT" >&2; exit 2; }
-    bridge controller
-    # The controller ends with the plant's run (END_OF_RUN crosses the link).
-    "$bin/controller" --domain "$domain" --scenario "$scenario"
-    ;;
-  plant)
-    [[ -n "$connect" ]] || { echo "two-hosts: plant needs --controller tcp/HOST:PORT" >&2; exit 2; }
-    out="${out:-$root/runs/$(date -u +%Y%m%dT%H%M%SZ)-two-hosts}"
-    bridge plant
-    "$bin/monitor" --domain "$domain" --out "$out" &
-    monitor=$!
-    pids+=("$monitor")
-    plant_args=(--domain "$domain" --scenario "$scenario" --await-monitor --ready-timeout 60)
-    [[ -n "$duration" ]] && plant_args+=(--duration "$duration")
-    "$bin/plant" "${plant_args[@]}"
-    wait "$monitor"
-    ;;
   workers)
     [[ -n "$listen" ]] || { echo "two-hosts: workers needs --listen tcp/ADDR:PORT" >&2; exit 2; }
     bridge workers

@@ -60,6 +60,44 @@ pub fn alive_node_names(domain: &Domain) -> Result<Vec<String>, BusError> {
     Ok(names)
 }
 
+/// The live nodes of a domain that carry one name: whose ports a topic has, for a publisher that
+/// must know its peer subscribed and not just any reader ([`crate::Outbox::subscribed_by`]).
+#[derive(Debug, Clone, Default)]
+pub struct NodesNamed(Vec<iceoryx2::identifiers::UniqueNodeId>);
+
+impl NodesNamed {
+    /// The live nodes of `domain` named `name`.
+    pub fn of(domain: &Domain, name: &str) -> Result<NodesNamed, BusError> {
+        use iceoryx2::node::NodeView;
+        let mut ids = Vec::new();
+        list_nodes(domain, |state| {
+            if let NodeState::Alive(view) = state
+                && view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name)
+            {
+                ids.push(*view.id());
+            }
+        })?;
+        Ok(NodesNamed(ids))
+    }
+
+    /// How many nodes there are.
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// How many of these nodes own one of the ports `of`.
+    pub(crate) fn among(&self, of: &[iceoryx2::identifiers::UniqueNodeId]) -> usize {
+        self.0.iter().filter(|id| of.contains(id)).count()
+    }
+}
+
 /// Removes what the domain's dead nodes left (their ports among it), so that a restarted process
 /// can take a dead one's place on a topic that admits one publisher. Returns how many it removed.
 pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, BusError> {

@@ -16,6 +16,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+use crate::cleanup::NodesNamed;
 use crate::payload::{CandidateSample, EpisodeSample, FitnessSample, GainsSample, JobSample};
 use crate::{BusError, CommandSample, Domain, StateSample, Topic};
 
@@ -352,6 +353,11 @@ impl<T: Payload> Outbox<T> {
         self.service.dynamic_config().number_of_subscribers()
     }
 
+    /// How many of `nodes` subscribe to the topic.
+    pub fn subscribed_by(&self, nodes: &NodesNamed) -> usize {
+        subscribed_by(&self.service, nodes)
+    }
+
     pub fn publisher_count(&self) -> usize {
         self.service.dynamic_config().number_of_publishers()
     }
@@ -428,9 +434,36 @@ impl<T: Payload> Inbox<T> {
         self.service.dynamic_config().number_of_publishers()
     }
 
+    /// How many of `nodes` publish on the topic.
+    pub fn published_by(&self, nodes: &NodesNamed) -> usize {
+        let mut ports = Vec::new();
+        self.service.dynamic_config().list_publishers(|p| {
+            ports.push(p.node_id);
+            CallbackProgression::Continue
+        });
+        nodes.among(&ports)
+    }
+
     pub fn subscriber_count(&self) -> usize {
         self.service.dynamic_config().number_of_subscribers()
     }
+
+    /// How many of `nodes` subscribe to the topic.
+    pub fn subscribed_by(&self, nodes: &NodesNamed) -> usize {
+        subscribed_by(&self.service, nodes)
+    }
+}
+
+fn subscribed_by<T: Payload>(
+    service: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    nodes: &NodesNamed,
+) -> usize {
+    let mut ports = Vec::new();
+    service.dynamic_config().list_subscribers(|s| {
+        ports.push(s.node_id);
+        CallbackProgression::Continue
+    });
+    nodes.among(&ports)
 }
 
 fn port_error<E>(service: &str, action: &'static str, e: E) -> BusError

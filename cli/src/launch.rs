@@ -1,6 +1,10 @@
 //! One flight: check the input, take the domain, start monitor and controller, wait until
 //! iceoryx2 lists them, start the plant, supervise until the plant's END_OF_RUN has reached the
 //! others, tear down, clean the domain, and say how it went.
+//!
+//! A flight over two hosts is two launches, one per host ([`Hosts`]): the plant's side (plant,
+//! monitor and a `quadloop-bridge` standing in for the remote controller) and the controller's
+//! side (controller and its bridge), each supervising its own processes (docs/distributed.md).
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -18,13 +22,34 @@ const FINISH_TIMEOUT_NS: u64 = 10_000_000_000;
 /// frozen plant, a machine that starves it).
 const PLANT_GRACE_S: f64 = 60.0;
 
+/// How long the plant waits for a controller on another host by default (the other side may be
+/// started after this one).
+pub const REMOTE_READY_TIMEOUT_S: f64 = 60.0;
+/// How often a bridge that exits during a flight is started again before the launch gives up.
+const MAX_BRIDGE_RESTARTS: u32 = 5;
+
+/// Which of a flight's processes run on this host.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Hosts {
+    /// Plant, controller and monitor here, on shared memory.
+    One,
+    /// Plant and monitor here; the controller on another host, reached through a
+    /// `quadloop-bridge --side plant` started with these arguments.
+    PlantSide { bridge_args: Vec<String> },
+    /// The controller here, for a plant on another host, through a
+    /// `quadloop-bridge --side controller` started with these arguments. The flight ends when the
+    /// plant's END_OF_RUN has come over the link and the controller has finished.
+    ControllerSide { bridge_args: Vec<String> },
+}
+
 /// A flight as the user asked for it; every process checks its own part.
 #[derive(Debug, Clone)]
 pub struct LaunchConfig {
     pub domain: Domain,
+    pub hosts: Hosts,
     /// What flies, for the opening line (`astsmc on nominal, wait predictive`).
     pub description: String,
-    /// Where `plant`, `controller` and `monitor` are.
+    /// Where `plant`, `controller`, `monitor` and `quadloop-bridge` are.
     pub bin_dir: PathBuf,
     /// The run's directory; created if missing, must be writable.
     pub out_dir: PathBuf,
@@ -121,14 +146,10 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
             Err(LaunchError::MissingBinary { path })
         }
     };
-    let (plant, controller, monitor) = (bin("plant")?, bin("controller")?, bin("monitor")?);
+    let roles = Roles::of(config, bin)?;
     // Bad input stops here, before anything flies: each process checks its own arguments.
-    for (path, name, args) in [
-        (&plant, "plant", &config.plant_args),
-        (&controller, "controller", &config.controller_args),
-        (&monitor, "monitor", &config.monitor_args),
-    ] {
-        let checked = check(path, name, args);
+    for role in roles.all() {
+        let checked = check(&role.path, role.name, &role.args);
         // A Ctrl-C reaches the checking process too: it is an interruption, not bad input.
         if stop.is_set() {
             return Ok(Verdict::Interrupted);
@@ -157,7 +178,7 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
 
     let out = &config.out_dir;
     let mut procs = Vec::with_capacity(3);
-    let verdict = fly(config, stop, &mut procs, [&monitor, &controller, &plant]);
+    let verdict = fly(config, stop, &mut procs, &roles);
     // Teardown: SIGTERM to what still runs, a grace period, SIGKILL; all reaped.
     // The domain is cleaned even when the teardown failed; its error is reported after.
     let torn_down = supervisor::terminate_all(&mut procs);
@@ -174,42 +195,112 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     let verdict = verdict?;
     if let Verdict::Failed { reason, .. } = &verdict {
         rt::say!("launch: {reason}");
-        for log in [PLANT_LOG, CONTROLLER_LOG] {
+        for log in [PLANT_LOG, CONTROLLER_LOG, BRIDGE_LOG] {
             tail(&out.join(log), 5);
         }
     }
     Ok(verdict)
 }
 
-/// Starts the three processes and supervises them until the flight is over.
+/// One process of the flight: its name (the name of its iceoryx2 node), binary, arguments and
+/// the file its output goes to.
+struct Role {
+    name: &'static str,
+    path: PathBuf,
+    args: Vec<String>,
+    log: &'static str,
+}
+
+/// The processes of this host's part of a flight.
+struct Roles {
+    /// Started first; each must be on the bus before the plant starts.
+    first: Vec<Role>,
+    /// Started once `first` are up (none on the controller's side).
+    plant: Option<Role>,
+    /// Where in `first` the bridge is, on a side of a flight over two hosts.
+    bridge: Option<usize>,
+}
+
+impl Roles {
+    fn of(
+        config: &LaunchConfig,
+        bin: impl Fn(&str) -> Result<PathBuf, LaunchError>,
+    ) -> Result<Roles, LaunchError> {
+        let role = |name, binary, args: &[String], log| -> Result<Role, LaunchError> {
+            Ok(Role {
+                name,
+                path: bin(binary)?,
+                args: args.to_vec(),
+                log,
+            })
+        };
+        let monitor = || role("monitor", "monitor", &config.monitor_args, MONITOR_OUT);
+        let controller = || {
+            role(
+                "controller",
+                "controller",
+                &config.controller_args,
+                CONTROLLER_LOG,
+            )
+        };
+        let plant = || role("plant", "plant", &config.plant_args, PLANT_LOG);
+        let bridge = |args: &[String]| role("bridge", "quadloop-bridge", args, BRIDGE_LOG);
+        Ok(match &config.hosts {
+            Hosts::One => Roles {
+                first: vec![monitor()?, controller()?],
+                plant: Some(plant()?),
+                bridge: None,
+            },
+            Hosts::PlantSide { bridge_args } => Roles {
+                first: vec![monitor()?, bridge(bridge_args)?],
+                plant: Some(plant()?),
+                bridge: Some(1),
+            },
+            Hosts::ControllerSide { bridge_args } => Roles {
+                first: vec![bridge(bridge_args)?, controller()?],
+                plant: None,
+                bridge: Some(0),
+            },
+        })
+    }
+
+    fn all(&self) -> impl Iterator<Item = &Role> {
+        self.first.iter().chain(&self.plant)
+    }
+}
+
+/// Starts `role` on the flight's domain, its output appended to its log in the run directory.
+fn start(config: &LaunchConfig, role: &Role) -> Result<Proc, LaunchError> {
+    let path = config.out_dir.join(role.log);
+    let log = File::options()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .map_err(|source| LaunchError::Unwritable { path, source })?;
+    let mut c = Command::new(&role.path);
+    c.args(["--domain", config.domain.name()])
+        .args(&role.args)
+        .stdin(Stdio::null());
+    if role.name == "monitor" {
+        let mut out_arg = std::ffi::OsString::from("--out=");
+        out_arg.push(&config.out_dir);
+        c.arg(out_arg).stdout(log);
+    } else {
+        c.stderr(log);
+    }
+    Ok(Proc::spawn(role.name, &mut c)?)
+}
+
+/// Starts this host's processes and supervises them until the flight is over.
 fn fly(
     config: &LaunchConfig,
     stop: &Stop,
     procs: &mut Vec<Proc>,
-    [monitor, controller, plant]: [&Path; 3],
+    roles: &Roles,
 ) -> Result<Verdict, LaunchError> {
-    let out = &config.out_dir;
-    let log = |name: &str| {
-        File::create(out.join(name)).map_err(|source| LaunchError::Unwritable {
-            path: out.join(name),
-            source,
-        })
-    };
-    let command = |path: &Path, args: &[String]| {
-        let mut c = Command::new(path);
-        c.args(["--domain", config.domain.name()])
-            .args(args)
-            .stdin(Stdio::null());
-        c
-    };
-    let mut m = command(monitor, &config.monitor_args);
-    let mut out_arg = std::ffi::OsString::from("--out=");
-    out_arg.push(out);
-    m.arg(out_arg).stdout(log(MONITOR_OUT)?);
-    procs.push(Proc::spawn("monitor", &mut m)?);
-    let mut c = command(controller, &config.controller_args);
-    c.stderr(log(CONTROLLER_LOG)?);
-    procs.push(Proc::spawn("controller", &mut c)?);
+    for role in &roles.first {
+        procs.push(start(config, role)?);
+    }
     match supervisor::await_nodes(&config.domain, procs, READY_TIMEOUT_NS, Some(stop)) {
         Ok(()) => {}
         Err(SupervisorError::Stopped) => return Ok(Verdict::Interrupted),
@@ -221,17 +312,28 @@ fn fly(
         }
         Err(e) => return Err(e.into()),
     }
-    let mut p = command(plant, &config.plant_args);
-    p.stderr(log(PLANT_LOG)?);
-    procs.push(Proc::spawn("plant", &mut p)?);
-
-    // Until the plant ends (or something fails, or a signal comes).
-    let plant_at = procs.len() - 1;
-    let plant_by = config.flight_s.map_or(u64::MAX, |s| {
-        rt::now_ns().saturating_add(((s + PLANT_GRACE_S) * 1e9) as u64)
-    });
-    while procs[plant_at].exit().is_none() {
-        match supervisor::wait_any(procs, plant_by, Some(stop))? {
+    // The flight lasts as long as the plant, or on the controller's side as long as the
+    // controller (it ends on the END_OF_RUN that comes over the link).
+    let (ender, ender_by) = match &roles.plant {
+        Some(plant) => {
+            procs.push(start(config, plant)?);
+            let by = config.flight_s.map_or(u64::MAX, |s| {
+                rt::now_ns().saturating_add(((s + PLANT_GRACE_S) * 1e9) as u64)
+            });
+            (procs.len() - 1, by)
+        }
+        None => (
+            roles
+                .first
+                .iter()
+                .position(|r| r.name == "controller")
+                .expect("a controller"),
+            u64::MAX,
+        ),
+    };
+    let mut restarts = 0;
+    while procs[ender].exit().is_none() {
+        match supervisor::wait_any(procs, ender_by, Some(stop))? {
             Waited::Stopped => return Ok(Verdict::Interrupted),
             Waited::Deadline => {
                 return Ok(Verdict::Failed {
@@ -244,33 +346,53 @@ fn fly(
                 });
             }
             Waited::Exited => {
-                if let Some(failed) = first_failure(procs) {
+                // A bridge that died is started again: meanwhile the plant flies its failsafe
+                // (its controller is gone), and the monitor's verdict says so.
+                if let Some(b) = roles.bridge
+                    && procs[b].exit().is_some()
+                    && procs[ender].exit().is_none()
+                    && restarts < MAX_BRIDGE_RESTARTS
+                {
+                    restarts += 1;
+                    rt::say!(
+                        "launch: the bridge {}; starting it again ({restarts} of at most \
+                         {MAX_BRIDGE_RESTARTS})",
+                        procs[b].exit().map(|e| e.describe()).unwrap_or_default()
+                    );
+                    procs[b] = start(config, &roles.first[b])?;
+                    continue;
+                }
+                if let Some(failed) = first_failure(procs, None) {
                     return Ok(failed);
                 }
             }
         }
     }
-    // Controller and monitor end on the plant's END_OF_RUN.
+    // Controller and monitor end on the plant's END_OF_RUN; a bridge relays until it is stopped.
+    let finishing: Vec<usize> = (0..procs.len())
+        .filter(|&i| Some(i) != roles.bridge)
+        .collect();
     let finish_by = rt::now_ns() + FINISH_TIMEOUT_NS;
-    while procs.iter().any(|p| p.exit().is_none()) {
+    while finishing.iter().any(|&i| procs[i].exit().is_none()) {
         match supervisor::wait_any(procs, finish_by, Some(stop))? {
             Waited::Stopped => return Ok(Verdict::Interrupted),
             Waited::Deadline => {
-                let late: Vec<&str> = procs
+                let late: Vec<&str> = finishing
                     .iter()
-                    .filter(|p| p.exit().is_none())
-                    .map(Proc::name)
+                    .filter(|&&i| procs[i].exit().is_none())
+                    .map(|&i| procs[i].name())
                     .collect();
                 return Ok(Verdict::Failed {
                     code: 1,
                     reason: format!(
-                        "{} did not finish within 10 s of the plant's exit",
-                        late.join(" and ")
+                        "{} did not finish within 10 s of the {}'s exit",
+                        late.join(" and "),
+                        procs[ender].name()
                     ),
                 });
             }
             Waited::Exited => {
-                if let Some(failed) = first_failure(procs) {
+                if let Some(failed) = first_failure(procs, roles.bridge) {
                     return Ok(failed);
                 }
             }
@@ -279,10 +401,13 @@ fn fly(
     Ok(Verdict::Clean)
 }
 
-/// The verdict of the first process that exited unsuccessfully: the monitor's exit code is its
-/// judgement of the flight and becomes the launch's; any other failure is 1.
-fn first_failure(procs: &[Proc]) -> Option<Verdict> {
-    procs.iter().find_map(|p| {
+/// The verdict of the first process (but `ignored`) that exited unsuccessfully: the monitor's
+/// exit code is its judgement of the flight and becomes the launch's; any other failure is 1.
+fn first_failure(procs: &[Proc], ignored: Option<usize>) -> Option<Verdict> {
+    procs.iter().enumerate().find_map(|(i, p)| {
+        if Some(i) == ignored {
+            return None;
+        }
         let exit = p.exit()?;
         if exit.success() {
             return None;
@@ -377,7 +502,8 @@ pub fn opt(name: &str, value: impl std::fmt::Display) -> String {
 const MONITOR_OUT: &str = "monitor.out";
 const CONTROLLER_LOG: &str = "controller.log";
 const PLANT_LOG: &str = "plant.log";
-const PROCESS_LOGS: [&str; 3] = [MONITOR_OUT, CONTROLLER_LOG, PLANT_LOG];
+const BRIDGE_LOG: &str = "bridge.log";
+const PROCESS_LOGS: [&str; 4] = [MONITOR_OUT, CONTROLLER_LOG, PLANT_LOG, BRIDGE_LOG];
 
 /// A new directory `runs/<stamp>` (or `<stamp>-2`, `-3`, ... when a launch in the same second
 /// took it), created here so that two launches never share one.

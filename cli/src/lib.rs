@@ -4,4 +4,6 @@
 
 pub mod launch;
 
-pub use launch::{LaunchConfig, LaunchError, Verdict, fresh_run_dir, launch, opt};
+pub use launch::{
+    Hosts, LaunchConfig, LaunchError, REMOTE_READY_TIMEOUT_S, Verdict, fresh_run_dir, launch, opt,
+};

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use bus::{DEFAULT_DOMAIN, Domain};
 use clap::{Args, Parser, Subcommand};
-use quadloop::{LaunchConfig, Verdict, fresh_run_dir, launch, opt};
+use quadloop::{Hosts, LaunchConfig, REMOTE_READY_TIMEOUT_S, Verdict, fresh_run_dir, launch, opt};
 use scenario::Scenario;
 use supervisor::Stop;
 
@@ -82,6 +82,35 @@ struct LaunchArgs {
     /// $QUADLOOP_BIN_DIR].
     #[arg(long)]
     bin_dir: Option<PathBuf>,
+    /// Which processes run on this host: all (one host, shared memory), plant (plant and
+    /// monitor; the controller on another host, through a quadloop-bridge) or controller (the
+    /// controller and its bridge, for a plant on another host). docs/distributed.md.
+    #[arg(long, default_value = "all", value_parser = ["all", "plant", "controller"])]
+    side: String,
+    /// Two hosts: this side's bridge accepts the other side's on this Zenoh endpoint, e.g.
+    /// tcp/10.0.0.2:7447 (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// Two hosts: this side's bridge connects to the other side's at this endpoint (repeatable;
+    /// retried until it answers).
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// Two hosts: the name both bridges share [default: the domain].
+    #[arg(long)]
+    link: Option<String>,
+    /// Two hosts: a Zenoh JSON5 configuration for the bridge (TLS, access control).
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+    /// Two hosts: the other bridge silent this long counts as gone, ms [default: the bridge's].
+    #[arg(long, allow_negative_numbers = true)]
+    lease_ms: Option<String>,
+    /// Two hosts: pause between the bridge's connection attempts, ms [default: the bridge's].
+    #[arg(long, allow_negative_numbers = true)]
+    retry_ms: Option<String>,
+    /// How long the plant waits for controller and monitor to be on the bus, s [default: 10, or
+    /// 60 on the plant's side of two hosts, where the other side may start later].
+    #[arg(long, allow_negative_numbers = true)]
+    ready_timeout: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -102,9 +131,15 @@ fn main() -> ExitCode {
     };
     match launch(&config, &stop) {
         Ok(Verdict::Clean) => {
-            match std::fs::read_to_string(config.out_dir.join("summary.txt")) {
-                Ok(summary) => rt::show!("{summary}"),
-                Err(e) => rt::say!("launch: no summary.txt: {e}"),
+            // The controller's side has no monitor: its report is the controller's closing line.
+            let (report, last_line) = match config.hosts {
+                Hosts::ControllerSide { .. } => ("controller.log", true),
+                _ => ("summary.txt", false),
+            };
+            match std::fs::read_to_string(config.out_dir.join(report)) {
+                Ok(text) if last_line => rt::show!("{}", text.lines().last().unwrap_or_default()),
+                Ok(text) => rt::show!("{text}"),
+                Err(e) => rt::say!("launch: no {report}: {e}"),
             }
             ExitCode::SUCCESS
         }
@@ -129,8 +164,84 @@ fn main() -> ExitCode {
     }
 }
 
+/// Which processes run here, and the bridge's arguments on a side of two hosts; what does not
+/// belong to this side is refused, naming the flag.
+fn hosts(a: &LaunchArgs) -> Result<Hosts, String> {
+    let link_flags = [
+        ("--listen", !a.listen.is_empty()),
+        ("--connect", !a.connect.is_empty()),
+        ("--link", a.link.is_some()),
+        ("--zenoh-config", a.zenoh_config.is_some()),
+        ("--lease-ms", a.lease_ms.is_some()),
+        ("--retry-ms", a.retry_ms.is_some()),
+    ];
+    if a.side == "all" {
+        if let Some((flag, _)) = link_flags.iter().find(|(_, given)| *given) {
+            return Err(format!(
+                "{flag}: only for a flight over two hosts (--side plant or --side controller)"
+            ));
+        }
+        return Ok(Hosts::One);
+    }
+    if a.listen.is_empty() && a.connect.is_empty() {
+        return Err(format!(
+            "--side {}: needs --connect ENDPOINT or --listen ENDPOINT (where the other host's \
+             bridge is, or where this one accepts it)",
+            a.side
+        ));
+    }
+    let (not_here, other) = if a.side == "plant" {
+        (vec![("--gains", a.gains.is_some())], "controller")
+    } else {
+        (
+            vec![
+                ("--duration", a.duration.is_some()),
+                ("--lockstep", a.lockstep),
+                ("--max-miss-rate", a.max_miss_rate.is_some()),
+                ("--foxglove", a.foxglove.is_some()),
+                ("--command-budget-us", a.command_budget_us.is_some()),
+                ("--ready-timeout", a.ready_timeout.is_some()),
+            ],
+            "plant",
+        )
+    };
+    if let Some((flag, _)) = not_here.iter().find(|(_, given)| *given) {
+        return Err(format!(
+            "{flag}: belongs to the {other}'s side (this is --side {})",
+            a.side
+        ));
+    }
+    let mut bridge = vec![opt("side", &a.side)];
+    bridge.extend(a.listen.iter().map(|e| opt("listen", e)));
+    bridge.extend(a.connect.iter().map(|e| opt("connect", e)));
+    if let Some(l) = &a.link {
+        bridge.push(opt("link", l));
+    }
+    if let Some(f) = &a.zenoh_config {
+        bridge.push(opt("zenoh-config", f.display()));
+    }
+    for (flag, value) in [("lease-ms", &a.lease_ms), ("retry-ms", &a.retry_ms)] {
+        if let Some(v) = value {
+            bridge.push(opt(flag, v));
+        }
+    }
+    if let Some(p) = &a.rt_priority {
+        bridge.push(opt("rt-priority", p));
+    }
+    Ok(if a.side == "plant" {
+        Hosts::PlantSide {
+            bridge_args: bridge,
+        }
+    } else {
+        Hosts::ControllerSide {
+            bridge_args: bridge,
+        }
+    })
+}
+
 fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     let domain = Domain::new(&a.domain).map_err(|e| format!("--domain: {e}"))?;
+    let hosts = hosts(&a)?;
     if let Some(r) = a.max_miss_rate
         && !(0.0..=1.0).contains(&r)
     {
@@ -163,13 +274,20 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
             Some(d) => d.parse().ok().and_then(|d| s.with_duration(d).ok()),
             None => Some(s),
         });
-    let flight_s = flight_s.map(|s| s.duration_s);
+    let flight_s = flight_s
+        .map(|s| s.duration_s)
+        .filter(|_| !matches!(hosts, Hosts::ControllerSide { .. }));
     let description = format!(
-        "{} on {}, wait {}{}",
+        "{} on {}, wait {}{}{}",
         a.controller,
         a.scenario,
         a.wait,
-        if a.lockstep { ", lockstep" } else { "" }
+        if a.lockstep { ", lockstep" } else { "" },
+        match hosts {
+            Hosts::One => "",
+            Hosts::PlantSide { .. } => ", the plant's side (controller on another host)",
+            Hosts::ControllerSide { .. } => ", the controller's side (plant on another host)",
+        }
     );
     let mut plant = vec![opt("scenario", &a.scenario), "--await-monitor".into()];
     if let Some(b) = &a.command_budget_us {
@@ -196,6 +314,14 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     if let Some(d) = &a.duration {
         plant.push(opt("duration", d));
     }
+    let ready_timeout = match (&a.ready_timeout, &hosts) {
+        (Some(t), _) => Some(t.clone()),
+        (None, Hosts::PlantSide { .. }) => Some(REMOTE_READY_TIMEOUT_S.to_string()),
+        (None, _) => None,
+    };
+    if let Some(t) = ready_timeout {
+        plant.push(opt("ready-timeout", t));
+    }
     if a.lockstep {
         plant.push("--lockstep".into());
     }
@@ -216,6 +342,7 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     }
     Ok(LaunchConfig {
         domain,
+        hosts,
         description,
         bin_dir,
         out_dir,

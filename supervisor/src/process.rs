@@ -7,7 +7,7 @@
 use std::io;
 use std::os::fd::{AsFd, OwnedFd};
 use std::os::unix::process::CommandExt;
-use std::process::{ChildStderr, ChildStdout, Command};
+use std::process::{ChildStderr, ChildStdin, ChildStdout, Command};
 
 use rustix::event::{PollFd, PollFlags};
 use rustix::process::{Pid, PidfdFlags, Signal};
@@ -23,6 +23,7 @@ pub struct Proc {
     name: String,
     pid: Pid,
     pidfd: OwnedFd,
+    stdin: Option<ChildStdin>,
     stdout: Option<ChildStdout>,
     stderr: Option<ChildStderr>,
     started_ns: u64,
@@ -108,7 +109,8 @@ impl Proc {
         let started_ns = rt::now_ns();
         let mut child = command.spawn().map_err(spawn_error)?;
         let pid = Pid::from_raw(child.id() as i32).expect("a child's pid is positive");
-        let (stdout, stderr) = (child.stdout.take(), child.stderr.take());
+        let (stdin, stdout, stderr) =
+            (child.stdin.take(), child.stdout.take(), child.stderr.take());
         // The pid is our unreaped child, so it cannot have been reused.
         let pidfd = match rustix::process::pidfd_open(pid, PidfdFlags::empty()) {
             Ok(fd) => fd,
@@ -124,6 +126,7 @@ impl Proc {
             name: name.to_string(),
             pid,
             pidfd,
+            stdin,
             stdout,
             stderr,
             started_ns,
@@ -144,6 +147,10 @@ impl Proc {
     }
 
     /// The child's stdout, when it was piped.
+    pub fn take_stdin(&mut self) -> Option<ChildStdin> {
+        self.stdin.take()
+    }
+
     pub fn take_stdout(&mut self) -> Option<ChildStdout> {
         self.stdout.take()
     }

@@ -111,6 +111,16 @@ impl Processes {
             .unwrap_or_else(|| panic!("no process {name}"))
     }
 
+    /// The piped stdin of `name`, to write to while it runs.
+    pub fn stdin(&mut self, name: &str) -> std::process::ChildStdin {
+        self.get(name).take_stdin().expect("stdin was piped")
+    }
+
+    /// The piped stdout of `name`, to read while it runs.
+    pub fn stdout(&mut self, name: &str) -> std::process::ChildStdout {
+        self.get(name).take_stdout().expect("stdout was piped")
+    }
+
     /// The piped stderr of `name`, to read while it runs.
     pub fn stderr(&mut self, name: &str) -> std::process::ChildStderr {
         self.get(name).take_stderr().expect("stderr was piped")

@@ -5,8 +5,9 @@
 //! memory cannot meet: only the link joins them. Where namespaces cannot be made (not root), the
 //! same flights run on two domains over loopback TCP, and the fault tests say they are skipped.
 //!
-//! Faults: the link cut (`ip link set down`) and restored, delay and loss (`tc netem`), a bridge
-//! killed and restarted, a remote worker killed. Every wait is bounded; processes, namespaces
+//! Faults: the link cut (`ip link set down`) and restored, loss (nftables drops) and delay (a
+//! TCP relay that holds the bytes, `quadloop-delay-proxy`: this kernel has no netem), a bridge
+//! killed and restarted (by hand and by the launcher), a remote worker killed. Every wait is bounded; processes, namespaces
 //! and shared-memory files are removed by guards even when an assertion fails.
 //!
 //! The long runs (`--ignored`) produce the figures of `docs/distributed.md`: a 60 s flight beside
@@ -20,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use bus::payload::{mode, state_flags};
 use bus::{Bus, Depth, Domain, Inbox, StateSample};
-use quadloop_tests::{Processes, TestDomain, binary, stderr, unique_domain};
+use quadloop_tests::{Processes, TestDomain, binary, pids_with, stderr, unique_domain};
 
 const PERIOD_NS: u64 = 2_000_000;
 /// The plant's default `--command-timeout-ms`.
@@ -116,6 +117,8 @@ struct TwoHosts {
     a: TestDomain,
     b: TestDomain,
     link: String,
+    /// Where A's bridge connects instead of B's endpoint (a delay proxy on A).
+    a_connects_to: Option<String>,
     // Fields drop in order: the namespaces go after the domains' files.
     net: Option<Namespaces>,
 }
@@ -140,6 +143,7 @@ impl TwoHosts {
             a,
             b,
             link,
+            a_connects_to: None,
         }
     }
 
@@ -190,7 +194,10 @@ impl TwoHosts {
         ]);
         let endpoint = self.endpoint();
         match host {
-            Host::A => c.args(["--connect", &endpoint]),
+            Host::A => c.args([
+                "--connect",
+                self.a_connects_to.as_ref().unwrap_or(&endpoint),
+            ]),
             Host::B => c.args(["--listen", &endpoint]),
         };
         c
@@ -214,29 +221,85 @@ impl TwoHosts {
             veth: ns.veth_a.clone(),
         })
     }
+}
 
-    /// `tc qdisc add dev <veth> root netem <params>` on both ends of the link (both
-    /// directions), or with `None` the qdisc deleted again. `false` when this kernel has no
-    /// netem (the first add is refused).
-    fn netem(&self, params: Option<&[&str]>) -> bool {
-        let ns = self.net.as_ref().expect("namespaces");
-        for (i, (name, dev)) in [(&ns.a, &ns.veth_a), (&ns.b, &ns.veth_b)]
-            .into_iter()
-            .enumerate()
-        {
-            let mut c = Command::new("ip");
-            c.args(["netns", "exec", name, "tc", "qdisc"]);
-            match params {
-                Some(p) => c.args(["add", "dev", dev, "root", "netem"]).args(p),
-                None => c.args(["del", "dev", dev, "root"]),
+/// Random loss of `percent` % of the packets leaving each end of the link (both directions),
+/// with nftables (`numgen random`, a counted `drop`): this kernel has no netem, but loss needs
+/// none. Removed on drop, also when a test fails.
+struct Loss<'a> {
+    ns: &'a Namespaces,
+}
+
+/// The table the loss rules live in, in each namespace.
+const LOSS_TABLE: &str = "quadloop_loss";
+
+impl<'a> Loss<'a> {
+    /// `None` without namespaces or without `nft`.
+    fn start(hosts: &'a TwoHosts, percent: u32) -> Option<Loss<'a>> {
+        let ns = hosts.net.as_ref()?;
+        let loss = Loss { ns };
+        for (name, dev) in loss.ends() {
+            let rules = format!(
+                "add table inet {LOSS_TABLE}\n\
+                 add chain inet {LOSS_TABLE} out {{ type filter hook output priority 0 ; }}\n\
+                 add rule inet {LOSS_TABLE} out oifname {dev} numgen random mod 100 < {percent} \
+                 counter drop\n"
+            );
+            let mut nft = Command::new("ip");
+            nft.args(["netns", "exec", name, "nft", "-f", "-"])
+                .stdin(Stdio::piped())
+                .stderr(Stdio::piped());
+            let Ok(mut child) = nft.spawn() else {
+                return None;
             };
-            let ok = c.status().is_ok_and(|s| s.success());
-            if !ok && i == 0 && params.is_some() {
-                return false;
+            child
+                .stdin
+                .take()
+                .unwrap()
+                .write_all(rules.as_bytes())
+                .unwrap();
+            let o = child.wait_with_output().unwrap();
+            if !o.status.success() {
+                eprintln!("nft: {}", stderr(&o));
+                return None;
             }
-            assert!(ok, "{c:?}");
         }
-        true
+        Some(loss)
+    }
+
+    fn ends(&self) -> [(&str, &str); 2] {
+        [(&self.ns.a, &self.ns.veth_a), (&self.ns.b, &self.ns.veth_b)]
+    }
+
+    /// Packets dropped so far at each end, from the rules' counters.
+    fn dropped(&self) -> [u64; 2] {
+        self.ends().map(|(name, _)| {
+            let o = Command::new("ip")
+                .args([
+                    "netns", "exec", name, "nft", "list", "table", "inet", LOSS_TABLE,
+                ])
+                .output()
+                .unwrap();
+            let listing = String::from_utf8_lossy(&o.stdout).into_owned();
+            let after = listing
+                .split("counter packets ")
+                .nth(1)
+                .unwrap_or_else(|| panic!("no counter: {listing}"));
+            after.split(' ').next().unwrap().parse().unwrap()
+        })
+    }
+}
+
+impl Drop for Loss<'_> {
+    fn drop(&mut self) {
+        for (name, _) in self.ends() {
+            Command::new("ip")
+                .args([
+                    "netns", "exec", name, "nft", "delete", "table", "inet", LOSS_TABLE,
+                ])
+                .status()
+                .ok();
+        }
     }
 }
 
@@ -554,6 +617,8 @@ struct Observer {
     states: Inbox<StateSample>,
     last: Option<StateSample>,
     ended: bool,
+    /// The period deadline of the last FAILSAFE state read.
+    last_failsafe_ns: Option<u64>,
     _bus: Bus,
 }
 
@@ -564,6 +629,7 @@ impl Observer {
             states: bus.inbox::<StateSample>(Depth::Every).unwrap(),
             last: None,
             ended: false,
+            last_failsafe_ns: None,
             _bus: bus,
         }
     }
@@ -586,13 +652,8 @@ impl Observer {
         loop {
             while let Some(s) = self.states.take().unwrap() {
                 self.ended |= s.is_end_of_run() && s.header.flags & state_flags::STOPPED == 0;
+                let period_ns = self.read(s);
                 let h = &s.header;
-                self.last = Some(s);
-                let period_ns = if h.deadline_ns == 0 {
-                    h.publish_stamp_ns
-                } else {
-                    h.deadline_ns
-                };
                 if period_ns <= since_ns || h.mode != mode {
                     entered = None;
                     continue;
@@ -632,9 +693,24 @@ impl Observer {
             self.states.wait_readable(until_ns).unwrap();
             while let Some(s) = self.states.take().unwrap() {
                 self.ended |= s.is_end_of_run();
-                self.last = Some(s);
+                self.read(s);
             }
         }
+    }
+
+    /// Keeps `s` as the last state read; its period's deadline (its publish stamp in lockstep).
+    fn read(&mut self, s: StateSample) -> u64 {
+        let h = &s.header;
+        let period_ns = if h.deadline_ns == 0 {
+            h.publish_stamp_ns
+        } else {
+            h.deadline_ns
+        };
+        if h.mode == mode::FAILSAFE {
+            self.last_failsafe_ns = Some(period_ns);
+        }
+        self.last = Some(s);
+        period_ns
     }
 }
 
@@ -651,8 +727,11 @@ struct LinkedFlight {
 
 impl LinkedFlight {
     fn start(test: &str, duration_s: f64) -> LinkedFlight {
-        let hosts = TwoHosts::new(test);
-        let mut p = Processes::default();
+        LinkedFlight::start_on(TwoHosts::new(test), Processes::default(), duration_s)
+    }
+
+    /// A flight between `hosts`, beside the processes `p` has started already.
+    fn start_on(hosts: TwoHosts, mut p: Processes, duration_s: f64) -> LinkedFlight {
         let (bridge_a, bridge_b) = start_link(&mut p, &hosts, Stdio::null());
         p.spawn(
             "plant",
@@ -845,40 +924,355 @@ fn a_killed_bridge_is_a_dead_controller_and_its_restart_recovers() {
     f.finish();
 }
 
+/// `quadloop-delay-proxy` on A between A's bridge and B's, its delay set through its stdin; it
+/// ends when its stdin closes (this guard dropped, or the test process gone), and is reaped with
+/// the test's other processes.
+struct DelayProxy {
+    stdin: ChildStdin,
+    /// Where A's bridge connects.
+    endpoint: String,
+}
+
+impl DelayProxy {
+    fn start(hosts: &TwoHosts, p: &mut Processes) -> DelayProxy {
+        let (listen, to) = match &hosts.net {
+            Some(_) => (
+                format!("127.0.0.1:{}", PORT + 1),
+                format!("{ADDR_B}:{PORT}"),
+            ),
+            None => {
+                let free = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+                let listen = free.local_addr().unwrap().to_string();
+                (listen, format!("127.0.0.1:{}", hosts.port))
+            }
+        };
+        let mut c = hosts.on(Host::A, &binary("quadloop-delay-proxy"));
+        c.args(["--listen", &listen, "--to", &to])
+            .stdin(Stdio::piped())
+            .stderr(Stdio::inherit());
+        p.spawn("delay-proxy", &mut c);
+        let stdin = p.stdin("delay-proxy");
+        let mut said = String::new();
+        BufReader::new(p.stdout("delay-proxy"))
+            .read_line(&mut said)
+            .unwrap();
+        assert_eq!(said.trim(), "listening", "the delay proxy");
+        DelayProxy {
+            stdin,
+            endpoint: format!("tcp/{listen}"),
+        }
+    }
+
+    fn set(&mut self, delay_ms: u64) {
+        writeln!(self.stdin, "delay {delay_ms}").unwrap();
+        self.stdin.flush().unwrap();
+    }
+}
+
+/// 5 ms each way (a 10 ms round trip): no command can meet the 1 ms budget, so the plant flies
+/// its failsafe, above the ground; with the delay gone it is NORMAL again within 2 s. The delay
+/// is a TCP relay on A (`quadloop-delay-proxy`), since this machine's kernel has no netem.
 #[test]
-fn delay_and_loss_fly_the_failsafe_and_clearing_them_recovers() {
+fn delay_flies_the_failsafe_and_clearing_it_recovers() {
     let _serial = serial();
-    let mut f = LinkedFlight::start("netem", 12.0);
-    if f.hosts.net.is_none() {
-        eprintln!("netem: skipped, no network namespaces");
-        f.finish();
-        return;
-    }
+    let mut hosts = TwoHosts::new("delay");
+    let mut p = Processes::default();
+    let mut proxy = DelayProxy::start(&hosts, &mut p);
+    hosts.a_connects_to = Some(proxy.endpoint.clone());
+    let mut f = LinkedFlight::start_on(hosts, p, 12.0);
     f.settle();
-    // 10 ms round trip: no command can meet the 1 ms budget, so the plant flies its failsafe.
     let added = rt::now_ns();
-    if !f.hosts.netem(Some(&["delay", "5ms", "loss", "1%"])) {
-        eprintln!("netem: skipped, this kernel has no netem qdisc (sch_netem)");
-        f.finish();
-        return;
-    }
-    let failsafe = f.observer.failsafe_after(added, "no FAILSAFE under netem");
+    proxy.set(5);
+    let failsafe = f
+        .observer
+        .failsafe_after(added, "no FAILSAFE under a 10 ms round trip");
     assert!(failsafe - added <= COMMAND_TIMEOUT_NS + 2 * PERIOD_NS + 50_000_000);
     f.observer.pump(rt::now_ns() + 2_000_000_000);
     let low = f.observer.last.unwrap();
     assert!(low.body.position_m[2] > 0.0, "above the ground: {low:?}");
+    assert_eq!(
+        low.header.mode,
+        mode::FAILSAFE,
+        "still FAILSAFE under the delay"
+    );
     let cleared = rt::now_ns();
-    f.hosts.netem(None);
+    proxy.set(0);
     let normal = f
         .observer
-        .normal_after(cleared, "not NORMAL once netem is gone");
+        .normal_after(cleared, "not NORMAL once the delay is gone");
     eprintln!(
-        "netem 5 ms / 1 %: FAILSAFE after {:.0} ms; cleared, NORMAL after {:.0} ms",
+        "delay 5 ms each way: FAILSAFE after {:.0} ms; cleared, NORMAL after {:.0} ms",
         (failsafe - added) as f64 / 1e6,
         (normal - cleared) as f64 / 1e6
     );
     assert!(normal - cleared <= 2_000_000_000);
+    drop(proxy);
     f.finish();
+}
+
+// ---- The launcher's two sides ----
+
+/// `quadloop launch --side <side>` on `host`, its bridge listening (B) or connecting (A), its
+/// run directory `out`.
+fn launch_side(hosts: &TwoHosts, host: Host, out: &Path, extra: &[&str]) -> Command {
+    let mut c = hosts.on(host, &binary("quadloop"));
+    let (side, endpoint_flag) = match host {
+        Host::A => ("plant", "--connect"),
+        Host::B => ("controller", "--listen"),
+    };
+    c.args(["launch", "--side", side, endpoint_flag, &hosts.endpoint()])
+        .args(["--domain", hosts.domain(host), "--link", &hosts.link])
+        .args(["--out", out.to_str().unwrap()])
+        .args(extra);
+    c
+}
+
+/// A closing count in a process's log of a launch.
+fn log_of(out: &Path, name: &str) -> String {
+    std::fs::read_to_string(out.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Each side launched on its own host, as a user would on two machines: the controller's side
+/// first, then the plant's. Every sample is accounted for from the processes' own counts, and
+/// both launches exit 0 with nothing left behind.
+#[test]
+fn the_launcher_flies_each_side_on_its_host() {
+    let _serial = serial();
+    let hosts = TwoHosts::new("launchsides");
+    let dir = tempfile::tempdir().unwrap();
+    let (out_a, out_b) = (
+        dir.path().join("plant-side"),
+        dir.path().join("controller-side"),
+    );
+    let mut p = Processes::default();
+    p.spawn("side-b", &mut launch_side(&hosts, Host::B, &out_b, &[]));
+    p.spawn(
+        "side-a",
+        &mut launch_side(&hosts, Host::A, &out_a, &["--duration", "3"]),
+    );
+    let a = p.output("side-a", BOUND + BOUND);
+    let b = p.output("side-b", BOUND);
+    assert!(a.status.success(), "plant's side: {}", stderr(&a));
+    assert!(b.status.success(), "controller's side: {}", stderr(&b));
+    let figures = FlightFigures::read(
+        &out_a,
+        &log_of(&out_a, "plant.log"),
+        &log_of(&out_b, "controller.log"),
+    );
+    figures.assert_accounted("launched sides");
+    assert_eq!(figures.state[2] + figures.command[2], 0, "{figures:?}");
+    assert_eq!(summary(&out_a)["verdict"], "clean");
+    // The controller's side reports the controller's closing line.
+    let said = String::from_utf8_lossy(&b.stdout).into_owned();
+    assert!(
+        said.contains(&format!("{} commands over", figures.controller_commands)),
+        "{said}"
+    );
+    for out in [&out_a, &out_b] {
+        assert!(log_of(out, "bridge.log").contains("published"), "{out:?}");
+    }
+    drop(p);
+    assert_clean(hosts.domain(Host::A));
+    assert_clean(hosts.domain(Host::B));
+}
+
+/// Waits until the monitor of a launch whose stderr goes to `said` has said its first second of
+/// flight: the plant flies, with the peers it waited for, so that an observer opened now cannot
+/// stand in for one of them.
+fn await_flying(said: &Path) {
+    let deadline = Instant::now() + BOUND;
+    let said = || std::fs::read_to_string(said).unwrap_or_default();
+    while !said().contains("monitor: t ") {
+        assert!(
+            Instant::now() < deadline,
+            "not flying after {BOUND:?}: {}",
+            said()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The plant's side starts its bridge again when it is killed mid-flight: the plant flies on
+/// through the new bridge (NORMAL for 1 s after it is back; its failsafe meanwhile if the outage
+/// outlasted the watchdog), every sample is accounted for, and the launch exits with the
+/// verdict the monitor wrote (a seen FAILSAFE among its reasons), not as a failed launch.
+#[test]
+fn the_plant_sides_launcher_restarts_a_killed_bridge() {
+    let _serial = serial();
+    let hosts = TwoHosts::new("launchkill");
+    let dir = tempfile::tempdir().unwrap();
+    let (out_a, out_b) = (
+        dir.path().join("plant-side"),
+        dir.path().join("controller-side"),
+    );
+    let mut p = Processes::default();
+    p.spawn("side-b", &mut launch_side(&hosts, Host::B, &out_b, &[]));
+    let said_a = dir.path().join("side-a.err");
+    p.spawn(
+        "side-a",
+        launch_side(&hosts, Host::A, &out_a, &["--duration", "8"])
+            .stderr(std::fs::File::create(&said_a).unwrap()),
+    );
+    await_flying(&said_a);
+    let mut observer = Observer::open(hosts.domain(Host::A));
+    let settled = observer.until_mode(mode::NORMAL, 0, 500_000_000, rt::now_ns() + 10_000_000_000);
+    assert!(settled.is_some(), "never NORMAL: {:?}", observer.last);
+    let bridge = |old: Option<u32>| {
+        let pids = pids_with(&[hosts.domain(Host::A), "--side=plant"]);
+        assert!(pids.len() <= 1, "one bridge on the plant's side: {pids:?}");
+        pids.first().copied().filter(|&pid| Some(pid) != old)
+    };
+    let old = bridge(None).expect("the plant side's bridge");
+    let killed = rt::now_ns();
+    signal(old, libc::SIGKILL);
+    let give_up = Instant::now() + BOUND;
+    while bridge(Some(old)).is_none() {
+        assert!(
+            Instant::now() < give_up,
+            "no new bridge: {}",
+            std::fs::read_to_string(&said_a).unwrap()
+        );
+        observer.pump(rt::now_ns() + 5_000_000);
+    }
+    let restarted = rt::now_ns();
+    let normal = observer
+        .until_mode(
+            mode::NORMAL,
+            restarted,
+            1_000_000_000,
+            restarted + 10_000_000_000,
+        )
+        .unwrap_or_else(|| panic!("not NORMAL for 1 s after the restart: {:?}", observer.last));
+    let failsafe = observer.last_failsafe_ns.filter(|&t| t > killed);
+    eprintln!(
+        "launched plant side, bridge killed: new bridge {:.0} ms later, FAILSAFE {}, NORMAL {:.0} ms after the restart",
+        (restarted - killed) as f64 / 1e6,
+        failsafe.map_or("not flown".into(), |t| format!(
+            "{:.0} ms after the kill",
+            (t - killed) as f64 / 1e6
+        )),
+        normal.saturating_sub(restarted) as f64 / 1e6
+    );
+    drop(observer);
+    let a = p.output("side-a", BOUND + BOUND);
+    let b = p.output("side-b", BOUND);
+    let said = std::fs::read_to_string(&said_a).unwrap();
+    assert!(
+        said.contains("starting it again (1 of at most 5)"),
+        "{said}"
+    );
+    assert!(b.status.success(), "controller's side: {}", stderr(&b));
+    let figures = FlightFigures::read(
+        &out_a,
+        &log_of(&out_a, "plant.log"),
+        &log_of(&out_b, "controller.log"),
+    );
+    figures.assert_accounted("bridge restarted");
+    // The launch's code is the first of the monitor's reasons (0 for none), which name the
+    // failsafe when one was flown.
+    let reasons: Vec<monitor::verdict::Corruption> = summary(&out_a)["reasons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| serde_json::from_value(r["kind"].clone()).unwrap())
+        .collect();
+    let expected = reasons.iter().min().map_or(0, |k| k.exit_code());
+    assert_eq!(
+        a.status.code(),
+        Some(expected.into()),
+        "{reasons:?}\n{said}"
+    );
+    if failsafe.is_some() {
+        assert!(
+            reasons.contains(&monitor::verdict::Corruption::UnexpectedFailsafe),
+            "{reasons:?}"
+        );
+    }
+    drop(p);
+    assert_clean(hosts.domain(Host::A));
+    assert_clean(hosts.domain(Host::B));
+}
+
+/// 5 % of the packets lost each way for 3 s, launched sides: TCP retransmits under Zenoh, so
+/// samples come late, or are dropped by the bridge's queue and counted lost; either way the
+/// monitor's counts add up to the processes' own, no process fails, and the plant is NORMAL
+/// within 2 s once the loss is cleared.
+#[test]
+fn loss_on_the_link_is_accounted_for_and_clearing_it_recovers() {
+    let _serial = serial();
+    let hosts = TwoHosts::new("loss");
+    if hosts.net.is_none() {
+        eprintln!("loss: skipped, no network namespaces");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (out_a, out_b) = (
+        dir.path().join("plant-side"),
+        dir.path().join("controller-side"),
+    );
+    let mut p = Processes::default();
+    p.spawn("side-b", &mut launch_side(&hosts, Host::B, &out_b, &[]));
+    let said_a = dir.path().join("side-a.err");
+    p.spawn(
+        "side-a",
+        launch_side(&hosts, Host::A, &out_a, &["--duration", "9"])
+            .stderr(std::fs::File::create(&said_a).unwrap()),
+    );
+    await_flying(&said_a);
+    let mut observer = Observer::open(hosts.domain(Host::A));
+    let settled = observer.until_mode(mode::NORMAL, 0, 500_000_000, rt::now_ns() + 10_000_000_000);
+    assert!(settled.is_some(), "never NORMAL: {:?}", observer.last);
+    let Some(loss) = Loss::start(&hosts, 5) else {
+        eprintln!("loss: skipped, no nft here (apt-get install nftables)");
+        return;
+    };
+    observer.pump(rt::now_ns() + 3_000_000_000);
+    let dropped = loss.dropped();
+    let cleared = rt::now_ns();
+    drop(loss);
+    // The fault was real: packets were dropped both ways.
+    assert!(dropped.iter().all(|&d| d > 0), "dropped {dropped:?}");
+    let normal = observer.until_mode(mode::NORMAL, cleared, 500_000_000, cleared + 2_500_000_000);
+    let normal = normal.unwrap_or_else(|| panic!("not NORMAL after clearing: {:?}", observer.last));
+    assert!(
+        normal - cleared <= 2_000_000_000,
+        "NORMAL {} ms after clearing",
+        (normal - cleared) / 1_000_000
+    );
+    drop(observer);
+    let a = p.output("side-a", BOUND + BOUND);
+    let b = p.output("side-b", BOUND);
+    assert!(b.status.success(), "controller's side: {}", stderr(&b));
+    let figures = FlightFigures::read(
+        &out_a,
+        &log_of(&out_a, "plant.log"),
+        &log_of(&out_b, "controller.log"),
+    );
+    eprintln!(
+        "loss 5 % for 3 s: dropped {dropped:?} packets; {}; NORMAL {:.0} ms after clearing; launch: {}",
+        figures.line("lossy link"),
+        (normal - cleared) as f64 / 1e6,
+        summary(&out_a)["verdict"]
+    );
+    figures.assert_accounted("lossy link");
+    // The launch says what the monitor judged (a failsafe, lost samples, or clean), never that a
+    // process failed.
+    let code = a.status.code().expect("exited");
+    assert_ne!(
+        code,
+        1,
+        "a process failed: {}",
+        std::fs::read_to_string(&said_a).unwrap()
+    );
+    let verdict = summary(&out_a)["verdict"].as_str().unwrap().to_string();
+    assert_eq!(
+        code == 0,
+        verdict == "clean",
+        "exit {code}, verdict {verdict}"
+    );
+    drop(p);
+    assert_clean(hosts.domain(Host::A));
+    assert_clean(hosts.domain(Host::B));
 }
 
 // ---- PSO workers on the other host ----

@@ -251,7 +251,7 @@ fn bad_input_fails_before_anything_flies() {
         nominal.replace("mass_kg = 1.0\ngravity", "mass_kg = -1.0\ngravity"),
     )
     .unwrap();
-    let cases: [(&[&str], &str); 12] = [
+    let cases: [(&[&str], &str); 17] = [
         (&["--controller", "lqr"], "--controller"),
         // A negative duration given either way reaches the plant as one value, checked there.
         (&["--duration=-1"], "duration_s"),
@@ -272,6 +272,29 @@ fn bad_input_fails_before_anything_flies() {
             "vehicle.mass_kg",
         ),
         (&["--scenario", "windy"], "unknown scenario `windy`"),
+        // A side of a flight over two hosts: its bridge's endpoints, its own flags only.
+        (
+            &["--side", "plant"],
+            "--side plant: needs --connect ENDPOINT",
+        ),
+        (&["--side", "sideways"], "--side"),
+        (
+            &["--listen", "tcp/127.0.0.1:7447"],
+            "--listen: only for a flight over two hosts",
+        ),
+        (
+            &[
+                "--side",
+                "controller",
+                "--listen",
+                "tcp/127.0.0.1:7447",
+                "--duration",
+                "3",
+            ],
+            "--duration: belongs to the plant's side",
+        ),
+        // Checked by the bridge itself (`quadloop-bridge --check`).
+        (&["--side", "plant", "--connect", "nowhere"], "--connect"),
     ];
     for (args, named) in cases {
         let domain = unique_domain("badinput");

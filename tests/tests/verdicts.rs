@@ -249,6 +249,65 @@ fn a_reader_that_first_looks_after_the_flight_still_gets_all_of_it() {
     assert_eq!(answered, 100);
 }
 
+/// The plant's `--await-monitor` waits for the subscriptions of the nodes named `monitor`, every
+/// one of them, and of no other reader: an observer of both topics does not let it fly, and
+/// neither does one monitor while a second (started by hand, say) has not subscribed yet, which
+/// would miss the run's start.
+#[test]
+fn the_plant_waits_for_every_monitor_and_no_other_reader() {
+    let domain = unique_domain("whoreads");
+    let d = Domain::new(&domain).unwrap();
+    let mut p = Processes::default();
+    p.spawn(
+        "controller",
+        std::process::Command::new(binary("controller"))
+            .args(["--domain", &domain, "--rt-priority", "0"])
+            .stdin(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    );
+    let fly = |p: &mut Processes| {
+        p.spawn(
+            "plant",
+            std::process::Command::new(binary("plant"))
+                .args([
+                    "--domain",
+                    &domain,
+                    "--await-monitor",
+                    "--ready-timeout",
+                    "1",
+                ])
+                .args(["--lockstep", "--duration", "0.2", "--rt-priority", "0"])
+                .stdin(std::process::Stdio::null())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped()),
+        );
+        let o = p.output("plant", Duration::from_secs(60));
+        assert!(!o.status.success(), "the plant flew: {}", stderr(&o));
+        stderr(&o)
+    };
+    // Readers of both topics, on nodes named as given.
+    let reader = |name: &str| {
+        let bus = Bus::open(&d, name).unwrap();
+        let states = bus.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+        let commands = bus.polled_inbox::<CommandSample>(Depth::Latest).unwrap();
+        (states, commands, bus)
+    };
+    let observer = reader("observer");
+    let said = fly(&mut p);
+    assert!(
+        said.contains("0 of 1 monitor(s) subscribed to the states, 0 to the commands"),
+        "{said}"
+    );
+    let monitor = reader("monitor");
+    let not_yet_subscribed = Bus::open(&d, "monitor").unwrap();
+    let said = fly(&mut p);
+    assert!(
+        said.contains("1 of 2 monitor(s) subscribed to the states, 1 to the commands"),
+        "{said}"
+    );
+    drop((observer, monitor, not_yet_subscribed));
+}
+
 /// A monitor started by hand on a flight under way records only its rest: its verdict says the
 /// record lacks the run's start (incomplete, exit 9), while the launch's own monitor, there from
 /// the first state, calls the same flight clean.

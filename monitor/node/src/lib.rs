@@ -78,10 +78,8 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     std::fs::create_dir_all(&dir).map_err(io_error(&dir))?;
     let bus = Bus::open(&config.domain, "monitor")?;
     let watcher = Watcher::start(&config.domain, &WATCHED, WATCH_EVERY);
-    // States first: a plant waiting for the monitor counts a second subscriber on each topic,
-    // and an observer of the states (a test's, say) may be that second one there, so only the
-    // command subscription, made second, tells the plant that both of the monitor's exist (the
-    // monitor would otherwise miss the first states and call its record incomplete).
+    // A plant waiting for the monitor waits for both subscriptions of this node (it is named
+    // `monitor`), so it flies only once the monitor will see its first state.
     // Polled: the monitor drains on its own schedule, so publishers need not wake it.
     let states = bus.polled_inbox::<StateSample>(Depth::Every)?;
     let commands = bus.polled_inbox::<CommandSample>(Depth::Every)?;

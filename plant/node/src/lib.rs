@@ -5,6 +5,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use bus::cleanup::NodesNamed;
 use bus::payload::{EpisodeSample, LoopFigures, StateHeader, loop_flags, state_flags};
 use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample, Waiter, Watcher};
 use nalgebra::Vector3;
@@ -369,32 +370,39 @@ fn controller_dead(w: &Watcher) -> bool {
 
 /// Waits until the controller (the command publisher, a state subscriber) and, if asked, the
 /// monitor (a subscriber of both topics) are on the bus: readiness is what iceoryx2 reports, not
-/// a guess at start-up times.
+/// a guess at start-up times. Each port counts only if it belongs to a live node of that name
+/// (iceoryx2 lists each port's node), so that another reader (an observer, a bridge's proxy of
+/// another topic) cannot stand in for the monitor or the controller.
 fn await_peers(
     config: &PlantConfig,
     states: &bus::Outbox<StateSample>,
     commands: &bus::Inbox<CommandSample>,
     stop: &AtomicBool,
 ) -> Result<(), PlantError> {
-    let readers = 1 + usize::from(config.await_monitor);
     let start = std::time::Instant::now();
     loop {
-        let missing = if commands.publisher_count() < 1 {
+        let controller = NodesNamed::of(&config.domain, "controller")?;
+        let missing = if commands.published_by(&controller) < 1 {
             Some(("no command publisher".to_string(), "controller"))
-        } else if states.subscriber_count() < readers || commands.subscriber_count() < readers {
-            let what = format!(
-                "{} of {readers} state and {} of {readers} command subscribers",
-                states.subscriber_count(),
-                commands.subscriber_count()
+        } else if states.subscribed_by(&controller) < 1 {
+            Some(("no state subscriber".to_string(), "controller"))
+        } else if config.await_monitor {
+            // Every monitor on the domain: the one that started first is not known to be the
+            // launch's, and one that has not subscribed yet would miss the run's start.
+            let monitors = NodesNamed::of(&config.domain, "monitor")?;
+            let (s, c) = (
+                states.subscribed_by(&monitors),
+                commands.subscribed_by(&monitors),
             );
-            Some((
-                what,
-                if config.await_monitor {
-                    "controller or monitor"
-                } else {
-                    "controller"
-                },
-            ))
+            let all = monitors.len().max(1);
+            (s < all || c < all).then(|| {
+                (
+                    format!(
+                        "{s} of {all} monitor(s) subscribed to the states, {c} to the commands"
+                    ),
+                    "monitor",
+                )
+            })
         } else {
             None
         };
