@@ -20,8 +20,12 @@ fi
 # A side of a flight over two hosts (--side plant|controller) needs the bridge, with Zenoh.
 if [[ -z "${QUADLOOP_BIN_DIR:-}" ]]; then
   packages=(-p plant-node -p controller-node -p monitor-node -p quadloop)
-  for arg in "$@"; do
-    [[ "$arg" == --side || "$arg" == --side=* ]] && packages+=(-p bridge)
+  args=("$@")
+  for ((i = 0; i < ${#args[@]}; i++)); do
+    case "${args[i]}" in
+      --side=plant|--side=controller) packages+=(-p bridge) ;;
+      --side) [[ "${args[i + 1]:-}" == plant || "${args[i + 1]:-}" == controller ]] && packages+=(-p bridge) ;;
+    esac
   done
   (cd "$root" && cargo build --release --quiet "${packages[@]}")
   export QUADLOOP_BIN_DIR="$root/target/release"

@@ -27,7 +27,7 @@ Options:
   --link NAME        the name both bridges share (default: quadloop); must match on both hosts
   --duration S       plant: fly S seconds instead of the scenario's duration
   --scenario NAME    plant and controller: the scenario (default: nominal); both sides must agree
-  --out DIR          plant: the monitor's output directory (default: runs/<timestamp>-two-hosts)
+  --out DIR          plant, controller: the launch's run directory (default: runs/<timestamp>)
   --zenoh-config F   a Zenoh JSON5 file for the bridge (TLS, access control)
   -h, --help         this help
 

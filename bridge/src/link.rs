@@ -96,7 +96,15 @@ impl LinkConfig {
             }
         };
         let mut config = match &self.zenoh_config {
-            Some(path) => zenoh::Config::from_file(path).map_err(field_error("--zenoh-config"))?,
+            // Read as the scenarios are: a regular file of bounded size (a FIFO or /dev/zero
+            // would hang or fill the memory), then parsed by Zenoh.
+            Some(path) => {
+                let text = scenario::read_config_file(path).map_err(|e| BridgeError::Config {
+                    field: "--zenoh-config",
+                    reason: e.to_string(),
+                })?;
+                zenoh::Config::from_json5(&text).map_err(field_error("--zenoh-config"))?
+            }
             None => zenoh::Config::default(),
         };
         let json = |v: &[String]| {

@@ -154,7 +154,13 @@ fn relay_out<T: Wire>(out: Out) -> Result<(), BridgeError> {
     } else {
         Depth::Every
     };
-    let inbox = bus.inbox::<T>(depth)?;
+    // The loop's samples are relayed once: a restarted bridge must not pass on again the last
+    // state or command that its predecessor sent (the far side would see a second publisher).
+    // The other topics keep their history: a new far side needs the current gains and job.
+    let inbox = match T::TOPIC {
+        Topic::State | Topic::Command => bus.live_inbox::<T>(depth)?,
+        _ => bus.inbox::<T>(depth)?,
+    };
     let (congestion, priority) = qos(T::TOPIC);
     let publisher = out
         .session

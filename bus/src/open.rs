@@ -222,26 +222,40 @@ impl Bus {
 
     /// A subscriber of `T`'s topic with its listener.
     pub fn inbox<T: Payload>(&self, depth: Depth) -> Result<Inbox<T>, BusError> {
-        self.open_inbox(depth, true)
+        self.open_inbox(depth, true, true)
+    }
+
+    /// [`Bus::inbox`] without the topic's history: only what is published from now on. For a
+    /// relay, to which the sample published before it subscribed is one it (or the relay it
+    /// replaces) has passed on already.
+    pub fn live_inbox<T: Payload>(&self, depth: Depth) -> Result<Inbox<T>, BusError> {
+        self.open_inbox(depth, true, false)
     }
 
     /// A subscriber of `T`'s topic without a listener, for a reader that drains on its own
     /// schedule: publishers do not spend a notification on it (a system call per listener on
     /// the loop's path). Its [`Inbox::wait_readable`] sleeps until the deadline.
     pub fn polled_inbox<T: Payload>(&self, depth: Depth) -> Result<Inbox<T>, BusError> {
-        self.open_inbox(depth, false)
+        self.open_inbox(depth, false, true)
     }
 
-    fn open_inbox<T: Payload>(&self, depth: Depth, listen: bool) -> Result<Inbox<T>, BusError> {
+    fn open_inbox<T: Payload>(
+        &self,
+        depth: Depth,
+        listen: bool,
+        history: bool,
+    ) -> Result<Inbox<T>, BusError> {
         let service = self.publish_subscribe::<T>()?;
         let name = self.domain.service_name(T::TOPIC);
         let buffer = match depth {
             Depth::Latest => 1,
             Depth::Every => DEEP_BUFFER,
         };
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(buffer)
+        let mut builder = service.subscriber_builder().buffer_size(buffer);
+        if !history {
+            builder = builder.history_request(0);
+        }
+        let subscriber = builder
             .create()
             .map_err(|e| port_error(&name, "creating the subscriber", e))?;
         let listener = if listen {

@@ -22,11 +22,18 @@ const FINISH_TIMEOUT_NS: u64 = 10_000_000_000;
 /// frozen plant, a machine that starves it).
 const PLANT_GRACE_S: f64 = 60.0;
 
+/// How long the plant waits for its peers by default.
+pub const READY_TIMEOUT_S: f64 = 10.0;
 /// How long the plant waits for a controller on another host by default (the other side may be
 /// started after this one).
 pub const REMOTE_READY_TIMEOUT_S: f64 = 60.0;
 /// How often a bridge that exits during a flight is started again before the launch gives up.
 const MAX_BRIDGE_RESTARTS: u32 = 5;
+/// How long the controller's side waits for the next state once the plant's side has flown:
+/// longer than any outage the link recovers from (a cut, a restarted bridge).
+const PLANT_SILENCE_NS: u64 = 30_000_000_000;
+/// How often the controller's side looks for the plant's states.
+const SILENCE_LOOK_NS: u64 = 100_000_000;
 
 /// Which of a flight's processes run on this host.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -56,9 +63,11 @@ pub struct LaunchConfig {
     /// A `latest` link to `out_dir` to make in this directory, when the run directory is the
     /// default one.
     pub latest_link_in: Option<PathBuf>,
-    /// The flight's length, when the launcher could read it: the plant must end within it and
-    /// [`PLANT_GRACE_S`].
+    /// The flight's length, when the launcher could read it: the plant must end within it, its
+    /// wait for its peers (`ready_s`) and [`PLANT_GRACE_S`].
     pub flight_s: Option<f64>,
+    /// How long the plant may wait for its peers before it flies, s.
+    pub ready_s: f64,
     pub plant_args: Vec<String>,
     pub controller_args: Vec<String>,
     pub monitor_args: Vec<String>,
@@ -179,9 +188,16 @@ pub fn launch(config: &LaunchConfig, stop: &Stop) -> Result<Verdict, LaunchError
     let out = &config.out_dir;
     let mut procs = Vec::with_capacity(3);
     let verdict = fly(config, stop, &mut procs, &roles);
-    // Teardown: SIGTERM to what still runs, a grace period, SIGKILL; all reaped.
+    // Teardown: SIGTERM to what still runs, a grace period, SIGKILL; all reaped. The bridge goes
+    // last, so that it relays what the others say as they stop (the plant's last END_OF_RUN).
     // The domain is cleaned even when the teardown failed; its error is reported after.
-    let torn_down = supervisor::terminate_all(&mut procs);
+    if let Some(b) = roles.bridge.filter(|&b| b < procs.len()) {
+        let last = procs.len() - 1;
+        procs.swap(b, last);
+    }
+    let others = procs.len() - usize::from(roles.bridge.is_some_and(|b| b < procs.len()));
+    let torn_down = supervisor::terminate_all(&mut procs[..others])
+        .and_then(|()| supervisor::terminate_all(&mut procs));
     if let Ok(left) = bus::cleanup::remove_leftovers(&config.domain)
         && !left.remaining_files.is_empty()
     {
@@ -269,6 +285,52 @@ impl Roles {
     }
 }
 
+/// The controller's side's view of the plant on the other host: the states its bridge
+/// publishes here, looked at every [`SILENCE_LOOK_NS`] (a polled reader; nothing waits on it).
+struct PlantFarAway {
+    states: bus::Inbox<bus::StateSample>,
+    /// When the last new state was seen; `None` before the first.
+    last_ns: Option<u64>,
+    last_seq: Option<(u64, u64)>,
+    _bus: bus::Bus,
+}
+
+impl PlantFarAway {
+    fn open(domain: &Domain) -> Result<PlantFarAway, bus::BusError> {
+        let bus = bus::Bus::open(domain, "launch")?;
+        Ok(PlantFarAway {
+            states: bus.polled_inbox(bus::Depth::Latest)?,
+            last_ns: None,
+            last_seq: None,
+            _bus: bus,
+        })
+    }
+
+    /// Why the flight is over, if the plant's side has been silent for [`PLANT_SILENCE_NS`]
+    /// since its last state (before the first, this side waits for it: the other side may be
+    /// started at any time).
+    fn silent(&mut self) -> Result<Option<String>, SupervisorError> {
+        let now = rt::now_ns();
+        while let Some(s) = self.states.take().map_err(SupervisorError::from)? {
+            let id = (s.header.run_id, s.header.seq);
+            if self.last_seq != Some(id) {
+                self.last_seq = Some(id);
+                self.last_ns = Some(now);
+            }
+        }
+        Ok(self
+            .last_ns
+            .filter(|&t| now - t > PLANT_SILENCE_NS)
+            .map(|_| {
+                format!(
+                    "no state from the plant's side for {} s (its launch ended without an \
+                     END_OF_RUN reaching this side, or the link is down)",
+                    PLANT_SILENCE_NS / 1_000_000_000
+                )
+            }))
+    }
+}
+
 /// Starts `role` on the flight's domain, its output appended to its log in the run directory.
 fn start(config: &LaunchConfig, role: &Role) -> Result<Proc, LaunchError> {
     let path = config.out_dir.join(role.log);
@@ -318,7 +380,7 @@ fn fly(
         Some(plant) => {
             procs.push(start(config, plant)?);
             let by = config.flight_s.map_or(u64::MAX, |s| {
-                rt::now_ns().saturating_add(((s + PLANT_GRACE_S) * 1e9) as u64)
+                rt::now_ns().saturating_add(((s + config.ready_s + PLANT_GRACE_S) * 1e9) as u64)
             });
             (procs.len() - 1, by)
         }
@@ -331,40 +393,69 @@ fn fly(
             u64::MAX,
         ),
     };
+    // On the controller's side, the plant's states as they come over the link: a plant's side
+    // that falls silent (its launch killed, the link down for good) ends this side's flight.
+    let plant_far = match &roles.plant {
+        Some(_) => None,
+        None => Some(PlantFarAway::open(&config.domain).map_err(SupervisorError::from)?),
+    };
+    let mut plant_far = plant_far;
     let mut restarts = 0;
     while procs[ender].exit().is_none() {
-        match supervisor::wait_any(procs, ender_by, Some(stop))? {
+        let wake_by = match &plant_far {
+            Some(_) => ender_by.min(rt::now_ns() + SILENCE_LOOK_NS),
+            None => ender_by,
+        };
+        match supervisor::wait_any(procs, wake_by, Some(stop))? {
             Waited::Stopped => return Ok(Verdict::Interrupted),
+            Waited::Deadline if rt::now_ns() < ender_by => {
+                if let Some(far) = &mut plant_far
+                    && let Some(reason) = far.silent()?
+                {
+                    return Ok(Verdict::Failed { code: 1, reason });
+                }
+            }
             Waited::Deadline => {
                 return Ok(Verdict::Failed {
                     code: 1,
                     reason: format!(
-                        "the plant did not end its {:.1} s flight within {PLANT_GRACE_S:.0} s more \
+                        "the plant did not end its {:.1} s flight within {:.0} s more \
                          (frozen, or starved of the CPU?)",
-                        config.flight_s.unwrap_or_default()
+                        config.flight_s.unwrap_or_default(),
+                        config.ready_s + PLANT_GRACE_S
                     ),
                 });
             }
             Waited::Exited => {
-                // A bridge that died is started again: meanwhile the plant flies its failsafe
-                // (its controller is gone), and the monitor's verdict says so.
-                if let Some(b) = roles.bridge
-                    && procs[b].exit().is_some()
-                    && procs[ender].exit().is_none()
-                    && restarts < MAX_BRIDGE_RESTARTS
-                {
-                    restarts += 1;
-                    rt::say!(
-                        "launch: the bridge {}; starting it again ({restarts} of at most \
-                         {MAX_BRIDGE_RESTARTS})",
-                        procs[b].exit().map(|e| e.describe()).unwrap_or_default()
-                    );
-                    procs[b] = start(config, &roles.first[b])?;
-                    continue;
-                }
-                if let Some(failed) = first_failure(procs, None) {
+                // A bridge that exits after the flight's end is the teardown's business.
+                let flying = procs[ender].exit().is_none();
+                if let Some(failed) = first_failure(procs, roles.bridge) {
                     return Ok(failed);
                 }
+                let Some(b) = roles
+                    .bridge
+                    .filter(|&b| flying && procs[b].exit().is_some())
+                else {
+                    continue;
+                };
+                let how = procs[b].exit().map(|e| e.describe()).unwrap_or_default();
+                if restarts == MAX_BRIDGE_RESTARTS {
+                    return Ok(Verdict::Failed {
+                        code: 1,
+                        reason: format!(
+                            "the bridge {how}, started {} times: giving up",
+                            MAX_BRIDGE_RESTARTS + 1
+                        ),
+                    });
+                }
+                // Started again: meanwhile the plant has no controller, and flies its failsafe
+                // if the outage outlasts its command timeout; the monitor's verdict says so.
+                restarts += 1;
+                rt::say!(
+                    "launch: the bridge {how}; starting it again ({restarts} of at most \
+                     {MAX_BRIDGE_RESTARTS})"
+                );
+                procs[b] = start(config, &roles.first[b])?;
             }
         }
     }
@@ -385,8 +476,9 @@ fn fly(
                 return Ok(Verdict::Failed {
                     code: 1,
                     reason: format!(
-                        "{} did not finish within 10 s of the {}'s exit",
+                        "{} did not finish within {} s of the {}'s exit",
                         late.join(" and "),
+                        FINISH_TIMEOUT_NS / 1_000_000_000,
                         procs[ender].name()
                     ),
                 });

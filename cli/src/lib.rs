@@ -5,5 +5,6 @@
 pub mod launch;
 
 pub use launch::{
-    Hosts, LaunchConfig, LaunchError, REMOTE_READY_TIMEOUT_S, Verdict, fresh_run_dir, launch, opt,
+    Hosts, LaunchConfig, LaunchError, READY_TIMEOUT_S, REMOTE_READY_TIMEOUT_S, Verdict,
+    fresh_run_dir, launch, opt,
 };

@@ -5,7 +5,10 @@ use std::process::ExitCode;
 
 use bus::{DEFAULT_DOMAIN, Domain};
 use clap::{Args, Parser, Subcommand};
-use quadloop::{Hosts, LaunchConfig, REMOTE_READY_TIMEOUT_S, Verdict, fresh_run_dir, launch, opt};
+use quadloop::{
+    Hosts, LaunchConfig, READY_TIMEOUT_S, REMOTE_READY_TIMEOUT_S, Verdict, fresh_run_dir, launch,
+    opt,
+};
 use scenario::Scenario;
 use supervisor::Stop;
 
@@ -137,7 +140,9 @@ fn main() -> ExitCode {
                 _ => ("summary.txt", false),
             };
             match std::fs::read_to_string(config.out_dir.join(report)) {
-                Ok(text) if last_line => rt::show!("{}", text.lines().last().unwrap_or_default()),
+                Ok(text) if last_line => {
+                    rt::show!("{}\n", text.lines().last().unwrap_or_default())
+                }
                 Ok(text) => rt::show!("{text}"),
                 Err(e) => rt::say!("launch: no {report}: {e}"),
             }
@@ -166,7 +171,7 @@ fn main() -> ExitCode {
 
 /// Which processes run here, and the bridge's arguments on a side of two hosts; what does not
 /// belong to this side is refused, naming the flag.
-fn hosts(a: &LaunchArgs) -> Result<Hosts, String> {
+fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
     let link_flags = [
         ("--listen", !a.listen.is_empty()),
         ("--connect", !a.connect.is_empty()),
@@ -225,7 +230,7 @@ fn hosts(a: &LaunchArgs) -> Result<Hosts, String> {
             bridge.push(opt(flag, v));
         }
     }
-    if let Some(p) = &a.rt_priority {
+    if let Some(p) = rt_priority {
         bridge.push(opt("rt-priority", p));
     }
     Ok(if a.side == "plant" {
@@ -241,7 +246,12 @@ fn hosts(a: &LaunchArgs) -> Result<Hosts, String> {
 
 fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     let domain = Domain::new(&a.domain).map_err(|e| format!("--domain: {e}"))?;
-    let hosts = hosts(&a)?;
+    // Lockstep has no deadlines, and SCHED_FIFO spinning would starve the monitor of the CPUs.
+    let rt_priority = a
+        .rt_priority
+        .clone()
+        .or_else(|| a.lockstep.then(|| "0".to_string()));
+    let hosts = hosts(&a, rt_priority.as_deref())?;
     if let Some(r) = a.max_miss_rate
         && !(0.0..=1.0).contains(&r)
     {
@@ -279,13 +289,16 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         .filter(|_| !matches!(hosts, Hosts::ControllerSide { .. }));
     let description = format!(
         "{} on {}, wait {}{}{}",
-        a.controller,
+        match hosts {
+            Hosts::PlantSide { .. } => "a remote controller",
+            _ => &a.controller,
+        },
         a.scenario,
         a.wait,
         if a.lockstep { ", lockstep" } else { "" },
         match hosts {
             Hosts::One => "",
-            Hosts::PlantSide { .. } => ", the plant's side (controller on another host)",
+            Hosts::PlantSide { .. } => ", the plant's side",
             Hosts::ControllerSide { .. } => ", the controller's side (plant on another host)",
         }
     );
@@ -297,11 +310,6 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         opt("controller", &a.controller),
         opt("scenario", &a.scenario),
     ];
-    // Lockstep has no deadlines, and SCHED_FIFO spinning would starve the monitor of the CPUs.
-    let rt_priority = a
-        .rt_priority
-        .clone()
-        .or_else(|| a.lockstep.then(|| "0".to_string()));
     for args in [&mut plant, &mut controller] {
         args.push(opt("wait", &a.wait));
         if let Some(p) = &rt_priority {
@@ -314,14 +322,15 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     if let Some(d) = &a.duration {
         plant.push(opt("duration", d));
     }
-    let ready_timeout = match (&a.ready_timeout, &hosts) {
-        (Some(t), _) => Some(t.clone()),
-        (None, Hosts::PlantSide { .. }) => Some(REMOTE_READY_TIMEOUT_S.to_string()),
-        (None, _) => None,
+    // Always given, so that the launcher knows how long the plant may wait before it flies (a
+    // value the plant refuses is named by its check).
+    let ready_default = match hosts {
+        Hosts::PlantSide { .. } => REMOTE_READY_TIMEOUT_S,
+        _ => READY_TIMEOUT_S,
     };
-    if let Some(t) = ready_timeout {
-        plant.push(opt("ready-timeout", t));
-    }
+    let ready_timeout = a.ready_timeout.clone().unwrap_or(ready_default.to_string());
+    let ready_s = ready_timeout.parse().unwrap_or(ready_default);
+    plant.push(opt("ready-timeout", ready_timeout));
     if a.lockstep {
         plant.push("--lockstep".into());
     }
@@ -348,6 +357,7 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         out_dir,
         latest_link_in,
         flight_s,
+        ready_s,
         plant_args: plant,
         controller_args: controller,
         monitor_args: monitor,

@@ -146,11 +146,12 @@ impl Proc {
         self.exit
     }
 
-    /// The child's stdout, when it was piped.
+    /// The child's stdin, when it was piped.
     pub fn take_stdin(&mut self) -> Option<ChildStdin> {
         self.stdin.take()
     }
 
+    /// The child's stdout, when it was piped.
     pub fn take_stdout(&mut self) -> Option<ChildStdout> {
         self.stdout.take()
     }

@@ -265,6 +265,15 @@ fn the_plant_waits_for_every_monitor_and_no_other_reader() {
             .stdin(std::process::Stdio::null())
             .stderr(std::process::Stdio::null()),
     );
+    // The controller's command publisher first, so that only the monitor can be what is missing.
+    let deadline = rt::now_ns() + 60_000_000_000;
+    let probe = Bus::open(&d, "probe").unwrap();
+    let published = probe.polled_inbox::<CommandSample>(Depth::Latest).unwrap();
+    while published.publisher_count() < 1 {
+        assert!(rt::now_ns() < deadline, "the controller never published");
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    drop((published, probe));
     let fly = |p: &mut Processes| {
         p.spawn(
             "plant",
@@ -281,9 +290,7 @@ fn the_plant_waits_for_every_monitor_and_no_other_reader() {
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::piped()),
         );
-        let o = p.output("plant", Duration::from_secs(60));
-        assert!(!o.status.success(), "the plant flew: {}", stderr(&o));
-        stderr(&o)
+        p.output("plant", Duration::from_secs(60))
     };
     // Readers of both topics, on nodes named as given.
     let reader = |name: &str| {
@@ -293,19 +300,35 @@ fn the_plant_waits_for_every_monitor_and_no_other_reader() {
         (states, commands, bus)
     };
     let observer = reader("observer");
-    let said = fly(&mut p);
+    let o = fly(&mut p);
     assert!(
-        said.contains("0 of 1 monitor(s) subscribed to the states, 0 to the commands"),
-        "{said}"
+        !o.status.success(),
+        "flew without a monitor: {}",
+        stderr(&o)
+    );
+    assert!(
+        stderr(&o).contains("0 of 1 monitor(s) subscribed to the states, 0 to the commands"),
+        "{}",
+        stderr(&o)
     );
     let monitor = reader("monitor");
     let not_yet_subscribed = Bus::open(&d, "monitor").unwrap();
-    let said = fly(&mut p);
+    let o = fly(&mut p);
     assert!(
-        said.contains("1 of 2 monitor(s) subscribed to the states, 1 to the commands"),
-        "{said}"
+        !o.status.success(),
+        "flew before the second monitor: {}",
+        stderr(&o)
     );
-    drop((observer, monitor, not_yet_subscribed));
+    assert!(
+        stderr(&o).contains("1 of 2 monitor(s) subscribed to the states, 1 to the commands"),
+        "{}",
+        stderr(&o)
+    );
+    // With the second one gone, the one monitor is all the plant waits for.
+    drop(not_yet_subscribed);
+    let o = fly(&mut p);
+    assert!(o.status.success(), "{}", stderr(&o));
+    drop((observer, monitor));
 }
 
 /// A monitor started by hand on a flight under way records only its rest: its verdict says the

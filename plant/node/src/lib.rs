@@ -380,31 +380,29 @@ fn await_peers(
     stop: &AtomicBool,
 ) -> Result<(), PlantError> {
     let start = std::time::Instant::now();
+    let readers = 1 + usize::from(config.await_monitor);
     loop {
-        let controller = NodesNamed::of(&config.domain, "controller")?;
-        let missing = if commands.published_by(&controller) < 1 {
-            Some(("no command publisher".to_string(), "controller"))
-        } else if states.subscribed_by(&controller) < 1 {
-            Some(("no state subscriber".to_string(), "controller"))
-        } else if config.await_monitor {
-            // Every monitor on the domain: the one that started first is not known to be the
-            // launch's, and one that has not subscribed yet would miss the run's start.
-            let monitors = NodesNamed::of(&config.domain, "monitor")?;
-            let (s, c) = (
-                states.subscribed_by(&monitors),
-                commands.subscribed_by(&monitors),
-            );
-            let all = monitors.len().max(1);
-            (s < all || c < all).then(|| {
-                (
-                    format!(
-                        "{s} of {all} monitor(s) subscribed to the states, {c} to the commands"
-                    ),
-                    "monitor",
-                )
-            })
+        // The port counts are cheap; the node list (whose ports they are) is read only once
+        // they are high enough, since the plant may already run at a real-time priority.
+        let (publishers, state_readers, command_readers) = (
+            commands.publisher_count(),
+            states.subscriber_count(),
+            commands.subscriber_count(),
+        );
+        let missing = if publishers < 1 || state_readers < readers || command_readers < readers {
+            Some((
+                format!(
+                    "{publishers} command publisher(s), {state_readers} of {readers} state and \
+                     {command_readers} of {readers} command subscribers"
+                ),
+                if config.await_monitor {
+                    "controller or monitor"
+                } else {
+                    "controller"
+                },
+            ))
         } else {
-            None
+            named_peers_missing(config, states, commands)?
         };
         let Some((what, who)) = missing else {
             return Ok(());
@@ -420,4 +418,37 @@ fn await_peers(
         // The counts have no event of their own; look again shortly.
         std::thread::sleep(Duration::from_millis(1));
     }
+}
+
+/// What [`await_peers`] still waits for once the counts are there: the controller's ports and
+/// every monitor's, by node name.
+fn named_peers_missing(
+    config: &PlantConfig,
+    states: &bus::Outbox<StateSample>,
+    commands: &bus::Inbox<CommandSample>,
+) -> Result<Option<(String, &'static str)>, PlantError> {
+    let controller = NodesNamed::of(&config.domain, "controller")?;
+    if commands.published_by(&controller) < 1 {
+        return Ok(Some(("no command publisher".into(), "controller")));
+    }
+    if states.subscribed_by(&controller) < 1 {
+        return Ok(Some(("no state subscriber".into(), "controller")));
+    }
+    if !config.await_monitor {
+        return Ok(None);
+    }
+    // Every monitor on the domain: the one that started first is not known to be the launch's,
+    // and one that has not subscribed yet would miss the run's start.
+    let monitors = NodesNamed::of(&config.domain, "monitor")?;
+    let (s, c) = (
+        states.subscribed_by(&monitors),
+        commands.subscribed_by(&monitors),
+    );
+    let all = monitors.len().max(1);
+    Ok((s < all || c < all).then(|| {
+        (
+            format!("{s} of {all} monitor(s) subscribed to the states, {c} to the commands"),
+            "monitor",
+        )
+    }))
 }
