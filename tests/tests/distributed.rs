@@ -15,7 +15,7 @@
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, Output, Stdio};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Output, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
@@ -1093,6 +1093,78 @@ fn await_flying(said: &Path) {
     }
 }
 
+/// Both sides launched (the controller's first), each one's stderr in a file. Fields drop in
+/// order: the launches (stopped and reaped), then their files.
+struct LaunchedSides {
+    p: Processes,
+    out_a: PathBuf,
+    out_b: PathBuf,
+    said_a: PathBuf,
+    said_b: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+impl LaunchedSides {
+    /// The sides flying: the plant's side has said its first second, and the returned observer
+    /// of its states has seen 0.5 s of NORMAL flight.
+    fn fly(hosts: &TwoHosts, duration_s: f64) -> (LaunchedSides, Observer) {
+        let dir = tempfile::tempdir().unwrap();
+        let at = |name: &str| dir.path().join(name);
+        let (out_a, out_b) = (at("plant-side"), at("controller-side"));
+        let (said_a, said_b) = (at("side-a.err"), at("side-b.err"));
+        let mut p = Processes::default();
+        let duration = format!("{duration_s}");
+        for (name, host, out, said, extra) in [
+            ("side-b", Host::B, &out_b, &said_b, &[][..]),
+            (
+                "side-a",
+                Host::A,
+                &out_a,
+                &said_a,
+                &["--duration", &duration][..],
+            ),
+        ] {
+            p.spawn(
+                name,
+                launch_side(hosts, host, out, extra).stderr(std::fs::File::create(said).unwrap()),
+            );
+        }
+        await_flying(&said_a);
+        let mut observer = Observer::open(hosts.domain(Host::A));
+        let settled =
+            observer.until_mode(mode::NORMAL, 0, 500_000_000, rt::now_ns() + 10_000_000_000);
+        assert!(settled.is_some(), "never NORMAL: {:?}", observer.last);
+        let sides = LaunchedSides {
+            p,
+            out_a,
+            out_b,
+            said_a,
+            said_b,
+            _dir: dir,
+        };
+        (sides, observer)
+    }
+
+    /// What the plant's side's launch said on stderr so far.
+    fn said_a(&self) -> String {
+        std::fs::read_to_string(&self.said_a).unwrap()
+    }
+
+    /// Waits for both launches (drop the observer first: the launches clean a domain only once
+    /// no node is left on it); their exit statuses, and what the monitor and the processes' own
+    /// closing lines counted.
+    fn finish(&mut self) -> (ExitStatus, ExitStatus, FlightFigures) {
+        let a = self.p.wait("side-a", BOUND + BOUND);
+        let b = self.p.wait("side-b", BOUND);
+        let figures = FlightFigures::read(
+            &self.out_a,
+            &log_of(&self.out_a, "plant.log"),
+            &log_of(&self.out_b, "controller.log"),
+        );
+        (a, b, figures)
+    }
+}
+
 /// Each side's launch starts its bridge again when it is killed mid-flight (the plant's, then
 /// the controller's): the plant flies on through the new bridge (NORMAL for 1 s after it is
 /// back; its failsafe meanwhile if the outage outlasted the watchdog), every sample is accounted
@@ -1103,30 +1175,11 @@ fn await_flying(said: &Path) {
 fn each_sides_launcher_restarts_its_killed_bridge() {
     let _serial = serial();
     let hosts = TwoHosts::new("launchkill");
-    let dir = tempfile::tempdir().unwrap();
-    let (out_a, out_b) = (
-        dir.path().join("plant-side"),
-        dir.path().join("controller-side"),
-    );
-    let (said_a, said_b) = (dir.path().join("side-a.err"), dir.path().join("side-b.err"));
-    let mut p = Processes::default();
-    p.spawn(
-        "side-b",
-        launch_side(&hosts, Host::B, &out_b, &[]).stderr(std::fs::File::create(&said_b).unwrap()),
-    );
-    p.spawn(
-        "side-a",
-        launch_side(&hosts, Host::A, &out_a, &["--duration", "12"])
-            .stderr(std::fs::File::create(&said_a).unwrap()),
-    );
-    await_flying(&said_a);
-    let mut observer = Observer::open(hosts.domain(Host::A));
-    let settled = observer.until_mode(mode::NORMAL, 0, 500_000_000, rt::now_ns() + 10_000_000_000);
-    assert!(settled.is_some(), "never NORMAL: {:?}", observer.last);
+    let (mut f, mut observer) = LaunchedSides::fly(&hosts, 12.0);
     let mut flown = false;
     for (host, side, said) in [
-        (Host::A, "--side=plant", &said_a),
-        (Host::B, "--side=controller", &said_b),
+        (Host::A, "--side=plant", f.said_a.clone()),
+        (Host::B, "--side=controller", f.said_b.clone()),
     ] {
         let bridge = |old: Option<u32>| {
             let pids = pids_with(&[hosts.domain(host), side]);
@@ -1141,7 +1194,7 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
             assert!(
                 Instant::now() < give_up,
                 "no new bridge on {host:?}: {}",
-                std::fs::read_to_string(said).unwrap()
+                std::fs::read_to_string(&said).unwrap()
             );
             observer.pump(rt::now_ns() + 5_000_000);
         }
@@ -1172,9 +1225,8 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
         );
     }
     drop(observer);
-    let a = p.wait("side-a", BOUND + BOUND);
-    let b = p.wait("side-b", BOUND);
-    for said in [&said_a, &said_b] {
+    let (a, b, figures) = f.finish();
+    for said in [&f.said_a, &f.said_b] {
         let said = std::fs::read_to_string(said).unwrap();
         assert!(
             said.contains("starting it again (1 of at most 5)"),
@@ -1184,18 +1236,13 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
     assert!(
         b.success(),
         "controller's side: {}",
-        std::fs::read_to_string(&said_b).unwrap()
-    );
-    let figures = FlightFigures::read(
-        &out_a,
-        &log_of(&out_a, "plant.log"),
-        &log_of(&out_b, "controller.log"),
+        std::fs::read_to_string(&f.said_b).unwrap()
     );
     figures.assert_accounted("bridges restarted");
     // The launch's code is the first of the monitor's reasons (0 for none), which name the
     // failsafe when one was flown, and no second publisher.
     use monitor::verdict::Corruption;
-    let reasons: Vec<Corruption> = summary(&out_a)["reasons"]
+    let reasons: Vec<Corruption> = summary(&f.out_a)["reasons"]
         .as_array()
         .unwrap()
         .iter()
@@ -1206,14 +1253,18 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
         "{reasons:?}"
     );
     let expected = reasons.iter().min().map_or(0, |k| k.exit_code());
-    let said = std::fs::read_to_string(&said_a).unwrap();
-    assert_eq!(a.code(), Some(expected.into()), "{reasons:?}\n{said}");
+    assert_eq!(
+        a.code(),
+        Some(expected.into()),
+        "{reasons:?}\n{}",
+        f.said_a()
+    );
     assert_eq!(
         flown,
         reasons.contains(&Corruption::UnexpectedFailsafe),
         "{reasons:?}"
     );
-    drop(p);
+    drop(f);
     assert_clean(hosts.domain(Host::A));
     assert_clean(hosts.domain(Host::B));
 }
@@ -1239,27 +1290,8 @@ fn loss_on_the_link_is_accounted_for_and_the_loop_flies_on() {
         eprintln!("loss: skipped, no nft here (apt-get install nftables)");
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let (out_a, out_b) = (
-        dir.path().join("plant-side"),
-        dir.path().join("controller-side"),
-    );
-    let mut p = Processes::default();
-    p.spawn("side-b", &mut launch_side(&hosts, Host::B, &out_b, &[]));
-    let said_a = dir.path().join("side-a.err");
-    p.spawn(
-        "side-a",
-        launch_side(&hosts, Host::A, &out_a, &["--duration", "9"])
-            .stderr(std::fs::File::create(&said_a).unwrap()),
-    );
-    await_flying(&said_a);
-    let mut observer = Observer::open(hosts.domain(Host::A));
-    let settled = observer.until_mode(mode::NORMAL, 0, 500_000_000, rt::now_ns() + 10_000_000_000);
-    assert!(settled.is_some(), "never NORMAL: {:?}", observer.last);
-    let Some(loss) = Loss::start(&hosts, 5) else {
-        eprintln!("loss: skipped, no nft here (apt-get install nftables)");
-        return;
-    };
+    let (mut f, mut observer) = LaunchedSides::fly(&hosts, 9.0);
+    let loss = Loss::start(&hosts, 5).expect("nft rules in both namespaces");
     observer.pump(rt::now_ns() + 3_000_000_000);
     let dropped = loss.dropped();
     let cleared = rt::now_ns();
@@ -1274,37 +1306,29 @@ fn loss_on_the_link_is_accounted_for_and_the_loop_flies_on() {
         (normal - cleared) / 1_000_000
     );
     drop(observer);
-    let a = p.output("side-a", BOUND + BOUND);
-    let b = p.output("side-b", BOUND);
-    assert!(b.status.success(), "controller's side: {}", stderr(&b));
-    let figures = FlightFigures::read(
-        &out_a,
-        &log_of(&out_a, "plant.log"),
-        &log_of(&out_b, "controller.log"),
+    let (a, b, figures) = f.finish();
+    assert!(
+        b.success(),
+        "controller's side: {}",
+        std::fs::read_to_string(&f.said_b).unwrap()
     );
+    let verdict = summary(&f.out_a)["verdict"].as_str().unwrap().to_string();
     eprintln!(
-        "loss 5 % for 3 s: dropped {dropped:?} packets; {}; NORMAL {:.0} ms after clearing; launch: {}",
+        "loss 5 % for 3 s: dropped {dropped:?} packets; {}; NORMAL {:.0} ms after clearing; launch: {verdict}",
         figures.line("lossy link"),
         (normal - cleared) as f64 / 1e6,
-        summary(&out_a)["verdict"]
     );
     figures.assert_accounted("lossy link");
     // The launch says what the monitor judged (a failsafe, lost samples, or clean), never that a
     // process failed.
-    let code = a.status.code().expect("exited");
-    assert_ne!(
-        code,
-        1,
-        "a process failed: {}",
-        std::fs::read_to_string(&said_a).unwrap()
-    );
-    let verdict = summary(&out_a)["verdict"].as_str().unwrap().to_string();
+    let code = a.code().expect("exited");
+    assert_ne!(code, 1, "a process failed: {}", f.said_a());
     assert_eq!(
         code == 0,
         verdict == "clean",
         "exit {code}, verdict {verdict}"
     );
-    drop(p);
+    drop(f);
     assert_clean(hosts.domain(Host::A));
     assert_clean(hosts.domain(Host::B));
 }
