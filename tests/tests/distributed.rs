@@ -1561,29 +1561,60 @@ fn pso_15x100_on_remote_workers() {
     await_nodes(&local_domain, "the local workers", |n| {
         count(n, "worker-0") == 1 && count(n, "worker-1") == 1
     });
-    let local = runs.out("local");
-    let args = attached_pso_args("15", "100", &local, &local_domain);
-    let (o, local_time) = run_tuner(&mut runs.here, None, "local", &args, long);
-    assert!(o.status.success(), "{}", stderr(&o));
     let (hosts, mut p) = tuning_hosts("pso15", 2, 0);
-    let remote = runs.out("remote");
-    let args = attached_pso_args("15", "100", &remote, hosts.domain(Host::A));
-    let (o, remote_time) = run_tuner(&mut p, Some(&hosts), "tuner", &args, long);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(pso_result(Path::new(&local)), reference);
-    assert_eq!(pso_result(Path::new(&remote)), reference);
+    // Local and remote in turn, three times: the machine's noise lands on both alike.
+    let (mut local_s, mut remote_s, mut bridges_s) = (Vec::new(), Vec::new(), Vec::new());
+    for round in 1..=3 {
+        let local = runs.out(&format!("local-{round}"));
+        let args = attached_pso_args("15", "100", &local, &local_domain);
+        let (o, t) = run_tuner(&mut runs.here, None, "local", &args, long);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(pso_result(Path::new(&local)), reference);
+        local_s.push(t.as_secs_f64());
+        let remote = runs.out(&format!("remote-{round}"));
+        let args = attached_pso_args("15", "100", &remote, hosts.domain(Host::A));
+        let bridges_before = cpu_s(&[&hosts.link]);
+        let (o, t) = run_tuner(&mut p, Some(&hosts), "tuner", &args, long);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(pso_result(Path::new(&remote)), reference);
+        remote_s.push(t.as_secs_f64());
+        bridges_s.push(cpu_s(&[&hosts.link]) - bridges_before);
+    }
     drop(p);
     drop(runs);
     assert_clean(&local_domain);
     // `--iterations` counts the initial swarm's evaluation: 15 x 100 episodes.
-    let episodes = 15.0 * 100.0;
-    let per = |d: Duration| d.as_secs_f64() * 1e3 / episodes;
+    let per_ms = |s: f64| s * 1e3 / (15.0 * 100.0);
+    let ratios: Vec<f64> = remote_s.iter().zip(&local_s).map(|(r, l)| r / l).collect();
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
     eprintln!(
-        "PSO 15 x 100, two workers: local {:.1} s ({:.3} ms/episode), remote {:.1} s ({:.3} ms/episode): overhead {:+.1} %",
-        local_time.as_secs_f64(),
-        per(local_time),
-        remote_time.as_secs_f64(),
-        per(remote_time),
-        (remote_time.as_secs_f64() / local_time.as_secs_f64() - 1.0) * 100.0
+        "PSO 15 x 100, two workers, 3 rounds: local {local_s:.2?} s, remote {remote_s:.2?} s; \
+         median {:.3} vs {:.3} ms/episode; remote/local per round {ratios:.3?}, median overhead \
+         {:+.1} %; the two bridges' CPU per remote run {bridges_s:.2?} s (on this machine they \
+         share the workers' two CPUs)",
+        per_ms(median(&local_s)),
+        per_ms(median(&remote_s)),
+        (median(&ratios) - 1.0) * 100.0
     );
+}
+
+/// CPU time (user + system, s) of the processes whose command line holds all of `words`, from
+/// `/proc/<pid>/stat` (in clock ticks of 10 ms).
+fn cpu_s(words: &[&str]) -> f64 {
+    pids_with(words)
+        .into_iter()
+        .filter_map(|pid| std::fs::read_to_string(format!("/proc/{pid}/stat")).ok())
+        .map(|stat| {
+            // Fields after the command name, which is in parentheses and may hold spaces.
+            let after = &stat[stat.rfind(')').map_or(0, |i| i + 2)..];
+            let f: Vec<&str> = after.split(' ').collect();
+            // utime and stime are fields 14 and 15 of stat, 12 and 13 after the name.
+            let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+            (ticks(11) + ticks(12)) as f64 / 100.0
+        })
+        .sum()
 }
