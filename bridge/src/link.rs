@@ -65,23 +65,34 @@ impl LinkConfig {
         }
         for (field, endpoints) in [("--listen", &self.listen), ("--connect", &self.connect)] {
             for e in endpoints {
-                e.parse::<zenoh::config::EndPoint>()
-                    .map_err(|err| BridgeError::Config {
+                let endpoint =
+                    e.parse::<zenoh::config::EndPoint>()
+                        .map_err(|err| BridgeError::Config {
+                            field,
+                            reason: format!("`{e}`: {err}"),
+                        })?;
+                // Zenoh takes any port text and fails only when it dials or binds.
+                let address = endpoint.address();
+                let port = address.as_str().rsplit(':').next().unwrap_or_default();
+                if port.parse::<u16>().is_err() {
+                    return Err(BridgeError::Config {
                         field,
-                        reason: format!("`{e}`: {err}"),
-                    })?;
+                        reason: format!("`{e}`: `{port}` is not a port (0..=65535)"),
+                    });
+                }
             }
         }
-        if self.lease_ms < 100 {
+        // At most an hour: beyond that a dead peer is never noticed in practice.
+        if !(100..=3_600_000).contains(&self.lease_ms) {
             return Err(BridgeError::Config {
                 field: "--lease-ms",
-                reason: format!("must be at least 100, got {}", self.lease_ms),
+                reason: format!("must be within 100..=3600000, got {}", self.lease_ms),
             });
         }
-        if self.retry_ms == 0 {
+        if !(1..=3_600_000).contains(&self.retry_ms) {
             return Err(BridgeError::Config {
                 field: "--retry-ms",
-                reason: "must be at least 1".into(),
+                reason: format!("must be within 1..=3600000, got {}", self.retry_ms),
             });
         }
         Ok(())
@@ -241,6 +252,38 @@ mod tests {
         l.connect.clear();
         assert!(l.validate().is_err());
         assert!(link().validate().is_ok());
+        // Caught here, not when Zenoh dials: a port out of range, a lease or retry of a year.
+        for (field, bad) in [
+            ("--connect", {
+                let mut l = link();
+                l.connect = vec!["tcp/127.0.0.1:99999".into()];
+                l
+            }),
+            ("--listen", {
+                let mut l = link();
+                l.listen = vec!["tcp/127.0.0.1:port".into()];
+                l
+            }),
+            (
+                "--lease-ms",
+                LinkConfig {
+                    lease_ms: u64::MAX,
+                    ..link()
+                },
+            ),
+            (
+                "--retry-ms",
+                LinkConfig {
+                    retry_ms: 3_600_001,
+                    ..link()
+                },
+            ),
+        ] {
+            match bad.validate() {
+                Err(BridgeError::Config { field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{field}: {other:?}"),
+            }
+        }
     }
 
     #[test]

@@ -31,9 +31,9 @@ enum Commands {
 
 #[derive(Args)]
 struct LaunchArgs {
-    /// astsmc, pid or bsmc.
-    #[arg(long, default_value = "astsmc")]
-    controller: String,
+    /// astsmc, pid or bsmc [default: astsmc].
+    #[arg(long, value_name = "KIND")]
+    controller: Option<String>,
     /// nominal, mass, disturbance, or a scenario TOML file.
     #[arg(long, default_value = "nominal")]
     scenario: String,
@@ -72,9 +72,10 @@ struct LaunchArgs {
     /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
     #[arg(long, allow_negative_numbers = true)]
     max_miss_rate: Option<f64>,
-    /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both.
-    #[arg(long, default_value = "mcap", value_parser = ["mcap", "csv", "both"])]
-    record: String,
+    /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both
+    /// [default: mcap].
+    #[arg(long, value_parser = ["mcap", "csv", "both"])]
+    record: Option<String>,
     /// Serve the flight live over Foxglove's WebSocket protocol on ADDR (host:port).
     #[arg(long, num_args = 0..=1, default_missing_value = "127.0.0.1:8765", value_name = "ADDR")]
     foxglove: Option<String>,
@@ -115,6 +116,9 @@ struct LaunchArgs {
     #[arg(long, allow_negative_numbers = true)]
     ready_timeout: Option<String>,
 }
+
+/// The controller a launch flies unless told otherwise.
+const DEFAULT_CONTROLLER: &str = "astsmc";
 
 fn main() -> ExitCode {
     let Commands::Launch(args) = Cli::parse().command;
@@ -196,7 +200,13 @@ fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
         ));
     }
     let (not_here, other) = if a.side == "plant" {
-        (vec![("--gains", a.gains.is_some())], "controller")
+        (
+            vec![
+                ("--controller", a.controller.is_some()),
+                ("--gains", a.gains.is_some()),
+            ],
+            "controller",
+        )
     } else {
         (
             vec![
@@ -206,6 +216,7 @@ fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
                 ("--foxglove", a.foxglove.is_some()),
                 ("--command-budget-us", a.command_budget_us.is_some()),
                 ("--ready-timeout", a.ready_timeout.is_some()),
+                ("--record", a.record.is_some()),
             ],
             "plant",
         )
@@ -291,7 +302,7 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         "{} on {}, wait {}{}{}",
         match hosts {
             Hosts::PlantSide { .. } => "a remote controller",
-            _ => &a.controller,
+            _ => a.controller.as_deref().unwrap_or(DEFAULT_CONTROLLER),
         },
         a.scenario,
         a.wait,
@@ -307,7 +318,10 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         plant.push(opt("command-budget-us", b));
     }
     let mut controller = vec![
-        opt("controller", &a.controller),
+        opt(
+            "controller",
+            a.controller.as_deref().unwrap_or(DEFAULT_CONTROLLER),
+        ),
         opt("scenario", &a.scenario),
     ];
     for args in [&mut plant, &mut controller] {
@@ -342,7 +356,7 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
         plant.push(opt("cpu", 0));
         controller.push(opt("cpu", 1));
     }
-    let mut monitor = vec![opt("record", &a.record)];
+    let mut monitor = vec![opt("record", a.record.as_deref().unwrap_or("mcap"))];
     if let Some(r) = a.max_miss_rate {
         monitor.push(opt("max-miss-rate", r));
     }

@@ -251,7 +251,7 @@ fn bad_input_fails_before_anything_flies() {
         nominal.replace("mass_kg = 1.0\ngravity", "mass_kg = -1.0\ngravity"),
     )
     .unwrap();
-    let cases: [(&[&str], &str); 17] = [
+    let cases: [(&[&str], &str); 19] = [
         (&["--controller", "lqr"], "--controller"),
         // A negative duration given either way reaches the plant as one value, checked there.
         (&["--duration=-1"], "duration_s"),
@@ -293,8 +293,23 @@ fn bad_input_fails_before_anything_flies() {
             ],
             "--duration: belongs to the plant's side",
         ),
+        (
+            &[
+                "--side",
+                "plant",
+                "--connect",
+                "tcp/127.0.0.1:7447",
+                "--controller",
+                "pid",
+            ],
+            "--controller: belongs to the controller's side",
+        ),
         // Checked by the bridge itself (`quadloop-bridge --check`).
         (&["--side", "plant", "--connect", "nowhere"], "--connect"),
+        (
+            &["--side", "plant", "--connect", "tcp/127.0.0.1:99999"],
+            "--connect",
+        ),
     ];
     for (args, named) in cases {
         let domain = unique_domain("badinput");
