@@ -80,13 +80,16 @@ impl DomainLock {
             let mut holder = String::new();
             let _ = (&file).take(16).read_to_string(&mut holder);
             let pid = holder.trim();
+            // A holder that has just taken the lock may not have written its pid yet: the
+            // kernel's list of locks names it all the same.
+            let holder = if !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) {
+                pid.to_string()
+            } else {
+                flock_holder(&stat).map_or("unknown".to_string(), |pid| pid.to_string())
+            };
             return Err(SupervisorError::DomainTaken {
                 domain: domain.name().to_string(),
-                holder: if !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) {
-                    pid.to_string()
-                } else {
-                    "unknown".to_string()
-                },
+                holder,
             });
         }
         file.set_len(0).map_err(io("truncating"))?;
@@ -98,6 +101,27 @@ impl DomainLock {
     pub fn file(&self) -> &std::path::Path {
         &self.path
     }
+}
+
+/// The pid holding a `flock` on the file of `stat`, from `/proc/locks` (`FLOCK ADVISORY WRITE
+/// <pid> <major>:<minor>:<inode> ...`, device numbers in hex).
+fn flock_holder(stat: &rustix::fs::Stat) -> Option<u32> {
+    let dev = stat.st_dev;
+    let file = format!(
+        "{:02x}:{:02x}:{}",
+        rustix::fs::major(dev),
+        rustix::fs::minor(dev),
+        stat.st_ino
+    );
+    std::fs::read_to_string("/proc/locks")
+        .ok()?
+        .lines()
+        .find_map(|line| {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            (f.get(1) == Some(&"FLOCK") && f.get(5) == Some(&file.as_str()))
+                .then(|| f.get(4)?.parse().ok())
+                .flatten()
+        })
 }
 
 /// Takes the kernel's exclusive `flock` on `file` without waiting: false when another open file
