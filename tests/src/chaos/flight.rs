@@ -135,8 +135,6 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
             if plant_restarts {
                 stale_run = Some(s.header.run_id);
             }
-            fault_ns = now;
-            result.fault_at_s.push(sim_time_at(&s, now));
             result
                 .shm_files_before_fault
                 .push(bus::cleanup::domain_files(&domain).len());
@@ -145,8 +143,13 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
                 Fault::Kill => procs[target].signal(Signal::KILL),
                 Fault::Stop => procs[target].signal(Signal::STOP),
             }
+            // The fault's time is taken once the signal is sent, not before the listing of the
+            // domain's files: beside `stress-ng --cpu 2` the listing and the signal took 0.5 to
+            // 4.3 ms, while the controller answered on, and a failsafe on time was judged late.
+            fault_ns = rt::now_ns();
+            result.fault_at_s.push(sim_time_at(&s, fault_ns));
             plant_down = config.target == Target::Plant;
-            restart_at_ns = Some(now + (config.delay_s * 1e9) as u64);
+            restart_at_ns = Some(fault_ns + (config.delay_s * 1e9) as u64);
             faults_done += 1;
             next_fault_s += config.fault_every_s;
         }
