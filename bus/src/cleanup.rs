@@ -48,41 +48,50 @@ fn collect(dir: &Path, domain: &Domain, recurse: bool, found: &mut Vec<PathBuf>)
 
 /// Names of the domain's live nodes (e.g. `worker-3`), to find processes already running.
 pub fn alive_node_names(domain: &Domain) -> Result<Vec<String>, BusError> {
-    use iceoryx2::node::NodeView;
-    let mut names = Vec::new();
-    list_nodes(domain, |state| {
-        if let NodeState::Alive(view) = state
-            && let Some(details) = view.details()
-        {
-            names.push(details.name().as_str().to_string());
-        }
-    })?;
-    Ok(names)
+    Ok(AliveNodes::list(domain)?
+        .0
+        .into_iter()
+        .map(|(_, name)| name)
+        .collect())
 }
 
-/// The live nodes of a domain that carry one name: whose ports a topic has, for a publisher that
-/// must know its peer subscribed and not just any reader ([`crate::Outbox::subscribed_by`]).
+/// The live nodes of a domain, listed once: their ids and names.
+#[derive(Debug, Clone, Default)]
+pub struct AliveNodes(Vec<(iceoryx2::identifiers::UniqueNodeId, String)>);
+
+impl AliveNodes {
+    pub fn list(domain: &Domain) -> Result<AliveNodes, BusError> {
+        use iceoryx2::node::NodeView;
+        let mut nodes = Vec::new();
+        list_nodes(domain, |state| {
+            if let NodeState::Alive(view) = state
+                && let Some(details) = view.details()
+            {
+                nodes.push((*view.id(), details.name().as_str().to_string()));
+            }
+        })?;
+        Ok(AliveNodes(nodes))
+    }
+
+    /// Those named `name`.
+    pub fn named(&self, name: &str) -> NodesNamed {
+        NodesNamed(
+            self.0
+                .iter()
+                .filter(|(_, n)| n == name)
+                .map(|(id, _)| *id)
+                .collect(),
+        )
+    }
+}
+
+/// The live nodes of a domain that carry one name ([`AliveNodes::named`]): whose ports a topic
+/// has, for a publisher that must know its peer subscribed and not just any reader
+/// ([`crate::Outbox::subscribed_by`]).
 #[derive(Debug, Clone, Default)]
 pub struct NodesNamed(Vec<iceoryx2::identifiers::UniqueNodeId>);
 
 impl NodesNamed {
-    /// The live nodes of `domain` named `name`.
-    pub fn of(domain: &Domain, name: &str) -> Result<NodesNamed, BusError> {
-        use iceoryx2::node::NodeView;
-        let mut ids = Vec::new();
-        list_nodes(domain, |state| {
-            if let NodeState::Alive(view) = state
-                && view
-                    .details()
-                    .as_ref()
-                    .is_some_and(|d| d.name().as_str() == name)
-            {
-                ids.push(*view.id());
-            }
-        })?;
-        Ok(NodesNamed(ids))
-    }
-
     /// How many nodes there are.
     pub fn len(&self) -> usize {
         self.0.len()

@@ -369,7 +369,7 @@ impl<T: Payload> Outbox<T> {
 
     /// How many of `nodes` subscribe to the topic.
     pub fn subscribed_by(&self, nodes: &NodesNamed) -> usize {
-        subscribed_by(&self.service, nodes)
+        owned_by(&self.service, nodes, Port::Subscriber)
     }
 
     pub fn publisher_count(&self) -> usize {
@@ -450,12 +450,7 @@ impl<T: Payload> Inbox<T> {
 
     /// How many of `nodes` publish on the topic.
     pub fn published_by(&self, nodes: &NodesNamed) -> usize {
-        let mut ports = Vec::new();
-        self.service.dynamic_config().list_publishers(|p| {
-            ports.push(p.node_id);
-            CallbackProgression::Continue
-        });
-        nodes.among(&ports)
+        owned_by(&self.service, nodes, Port::Publisher)
     }
 
     pub fn subscriber_count(&self) -> usize {
@@ -464,20 +459,34 @@ impl<T: Payload> Inbox<T> {
 
     /// How many of `nodes` subscribe to the topic.
     pub fn subscribed_by(&self, nodes: &NodesNamed) -> usize {
-        subscribed_by(&self.service, nodes)
+        owned_by(&self.service, nodes, Port::Subscriber)
     }
 }
 
-fn subscribed_by<T: Payload>(
+enum Port {
+    Publisher,
+    Subscriber,
+}
+
+/// How many of `nodes` own a `port` of `service`.
+fn owned_by<T: Payload>(
     service: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
     nodes: &NodesNamed,
+    port: Port,
 ) -> usize {
-    let mut ports = Vec::new();
-    service.dynamic_config().list_subscribers(|s| {
-        ports.push(s.node_id);
-        CallbackProgression::Continue
-    });
-    nodes.among(&ports)
+    let mut owners = Vec::new();
+    let config = service.dynamic_config();
+    match port {
+        Port::Publisher => config.list_publishers(|p| {
+            owners.push(p.node_id);
+            CallbackProgression::Continue
+        }),
+        Port::Subscriber => config.list_subscribers(|s| {
+            owners.push(s.node_id);
+            CallbackProgression::Continue
+        }),
+    }
+    nodes.among(&owners)
 }
 
 fn port_error<E>(service: &str, action: &'static str, e: E) -> BusError

@@ -292,6 +292,8 @@ struct PlantFarAway {
     /// When the last new state was seen; `None` before the first.
     last_ns: Option<u64>,
     last_seq: Option<(u64, u64)>,
+    /// Whether the newest state seen is the run's END_OF_RUN.
+    ended: bool,
     _bus: bus::Bus,
 }
 
@@ -302,6 +304,7 @@ impl PlantFarAway {
             states: bus.polled_inbox(bus::Depth::Latest)?,
             last_ns: None,
             last_seq: None,
+            ended: false,
             _bus: bus,
         })
     }
@@ -316,6 +319,7 @@ impl PlantFarAway {
             if self.last_seq != Some(id) {
                 self.last_seq = Some(id);
                 self.last_ns = Some(now);
+                self.ended = s.is_end_of_run();
             }
         }
         Ok(self
@@ -457,6 +461,24 @@ fn fly(
                 );
                 procs[b] = start(config, &roles.first[b])?;
             }
+        }
+    }
+    // The controller ends by itself on the END_OF_RUN it is relayed; a controller that ended
+    // before this side saw one was stopped from outside (a signal), and the flight it served
+    // was cut short, however cleanly it exited.
+    if let Some(far) = &mut plant_far {
+        let _ = far.silent()?;
+        if !far.ended {
+            let how = procs[ender]
+                .exit()
+                .map(|e| e.describe())
+                .unwrap_or_default();
+            return Ok(Verdict::Failed {
+                code: 1,
+                reason: format!(
+                    "the controller {how} before the plant's END_OF_RUN reached this side"
+                ),
+            });
         }
     }
     // Controller and monitor end on the plant's END_OF_RUN; a bridge relays until it is stopped.

@@ -89,8 +89,8 @@ struct LaunchArgs {
     /// Which processes run on this host: all (one host, shared memory), plant (plant and
     /// monitor; the controller on another host, through a quadloop-bridge) or controller (the
     /// controller and its bridge, for a plant on another host). docs/distributed.md.
-    #[arg(long, default_value = "all", value_parser = ["all", "plant", "controller"])]
-    side: String,
+    #[arg(long, value_enum, default_value_t = Side::All)]
+    side: Side,
     /// Two hosts: this side's bridge accepts the other side's on this Zenoh endpoint, e.g.
     /// tcp/10.0.0.2:7447 (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
@@ -173,6 +173,24 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--side`: which processes of the flight run on this host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Side {
+    All,
+    Plant,
+    Controller,
+}
+
+impl Side {
+    fn name(self) -> &'static str {
+        match self {
+            Side::All => "all",
+            Side::Plant => "plant",
+            Side::Controller => "controller",
+        }
+    }
+}
+
 /// Which processes run here, and the bridge's arguments on a side of two hosts; what does not
 /// belong to this side is refused, naming the flag.
 fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
@@ -184,7 +202,7 @@ fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
         ("--lease-ms", a.lease_ms.is_some()),
         ("--retry-ms", a.retry_ms.is_some()),
     ];
-    if a.side == "all" {
+    if a.side == Side::All {
         if let Some((flag, _)) = link_flags.iter().find(|(_, given)| *given) {
             return Err(format!(
                 "{flag}: only for a flight over two hosts (--side plant or --side controller)"
@@ -196,10 +214,10 @@ fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
         return Err(format!(
             "--side {}: needs --connect ENDPOINT or --listen ENDPOINT (where the other host's \
              bridge is, or where this one accepts it)",
-            a.side
+            a.side.name()
         ));
     }
-    let (not_here, other) = if a.side == "plant" {
+    let (not_here, other) = if a.side == Side::Plant {
         (
             vec![
                 ("--controller", a.controller.is_some()),
@@ -224,10 +242,10 @@ fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
     if let Some((flag, _)) = not_here.iter().find(|(_, given)| *given) {
         return Err(format!(
             "{flag}: belongs to the {other}'s side (this is --side {})",
-            a.side
+            a.side.name()
         ));
     }
-    let mut bridge = vec![opt("side", &a.side)];
+    let mut bridge = vec![opt("side", a.side.name())];
     bridge.extend(a.listen.iter().map(|e| opt("listen", e)));
     bridge.extend(a.connect.iter().map(|e| opt("connect", e)));
     if let Some(l) = &a.link {
@@ -244,7 +262,7 @@ fn hosts(a: &LaunchArgs, rt_priority: Option<&str>) -> Result<Hosts, String> {
     if let Some(p) = rt_priority {
         bridge.push(opt("rt-priority", p));
     }
-    Ok(if a.side == "plant" {
+    Ok(if a.side == Side::Plant {
         Hosts::PlantSide {
             bridge_args: bridge,
         }

@@ -1269,6 +1269,37 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
     assert_clean(hosts.domain(Host::B));
 }
 
+/// A controller stopped from outside mid-flight exits 0 (its closing line says it was stopped),
+/// but the flight it served was cut short: the controller's side exits 1 and says why, and the
+/// plant's side flies its failsafe to the end and exits with the monitor's verdict, not 0.
+#[test]
+fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
+    let _serial = serial();
+    let hosts = TwoHosts::new("launchctlterm");
+    let (mut f, observer) = LaunchedSides::fly(&hosts, 4.0);
+    let controller = binary("controller");
+    let pids = pids_with(&[controller.to_str().unwrap(), hosts.domain(Host::B)]);
+    assert_eq!(pids.len(), 1, "one controller on B: {pids:?}");
+    signal(pids[0], libc::SIGTERM);
+    drop(observer);
+    let (a, b, _) = f.finish();
+    let said_b = std::fs::read_to_string(&f.said_b).unwrap();
+    assert!(
+        log_of(&f.out_b, "controller.log").contains("stopped by signal"),
+        "the controller itself ended cleanly: {}",
+        log_of(&f.out_b, "controller.log")
+    );
+    assert_eq!(b.code(), Some(1), "controller's side: {said_b}");
+    assert!(
+        said_b.contains("the controller exited with code 0 before the plant's END_OF_RUN"),
+        "{said_b}"
+    );
+    assert!(!a.success(), "plant's side: {}", f.said_a());
+    drop(f);
+    assert_clean(hosts.domain(Host::A));
+    assert_clean(hosts.domain(Host::B));
+}
+
 /// 5 % of the packets lost each way for 3 s, launched sides: TCP retransmits under Zenoh, so
 /// samples come late, or are dropped by the bridge's queue and counted lost; either way the
 /// monitor's counts add up to the processes' own, no process fails, and the plant is NORMAL

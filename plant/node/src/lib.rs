@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use bus::cleanup::NodesNamed;
+use bus::cleanup::AliveNodes;
 use bus::payload::{EpisodeSample, LoopFigures, StateHeader, loop_flags, state_flags};
 use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample, Waiter, Watcher};
 use nalgebra::Vector3;
@@ -427,7 +427,8 @@ fn named_peers_missing(
     states: &bus::Outbox<StateSample>,
     commands: &bus::Inbox<CommandSample>,
 ) -> Result<Option<(String, &'static str)>, PlantError> {
-    let controller = NodesNamed::of(&config.domain, "controller")?;
+    let nodes = AliveNodes::list(&config.domain)?;
+    let controller = nodes.named("controller");
     if commands.published_by(&controller) < 1 {
         return Ok(Some(("no command publisher".into(), "controller")));
     }
@@ -439,7 +440,7 @@ fn named_peers_missing(
     }
     // Every monitor on the domain: the one that started first is not known to be the launch's,
     // and one that has not subscribed yet would miss the run's start.
-    let monitors = NodesNamed::of(&config.domain, "monitor")?;
+    let monitors = nodes.named("monitor");
     let (s, c) = (
         states.subscribed_by(&monitors),
         commands.subscribed_by(&monitors),
