@@ -53,6 +53,12 @@ impl LinkConfig {
 
     /// Checks the fields, naming the one at fault.
     pub fn validate(&self) -> Result<(), BridgeError> {
+        /// The Zenoh transports compiled in (the `tls` feature adds TLS).
+        const BUILT_PROTOCOLS: &[&str] = if cfg!(feature = "tls") {
+            &["tcp", "tls"]
+        } else {
+            &["tcp"]
+        };
         bus::Domain::new(&self.name).map_err(|e| BridgeError::Config {
             field: "--link",
             reason: e.to_string(),
@@ -71,7 +77,17 @@ impl LinkConfig {
                             field,
                             reason: format!("`{e}`: {err}"),
                         })?;
-                // Zenoh takes any port text and fails only when it dials or binds.
+                // Zenoh takes any protocol and port text and fails only when it dials or binds.
+                let protocol = endpoint.protocol();
+                if !BUILT_PROTOCOLS.contains(&protocol.as_str()) {
+                    return Err(BridgeError::Config {
+                        field,
+                        reason: format!(
+                            "`{e}`: this bridge is built with {} only, not `{protocol}`",
+                            BUILT_PROTOCOLS.join(" and ")
+                        ),
+                    });
+                }
                 let address = endpoint.address();
                 let port = address.as_str().rsplit(':').next().unwrap_or_default();
                 if port.parse::<u16>().is_err() {
@@ -262,6 +278,11 @@ mod tests {
             ("--listen", {
                 let mut l = link();
                 l.listen = vec!["tcp/127.0.0.1:port".into()];
+                l
+            }),
+            ("--listen", {
+                let mut l = link();
+                l.listen = vec!["udp/127.0.0.1:7447".into()];
                 l
             }),
             (

@@ -292,8 +292,9 @@ struct PlantFarAway {
     /// When the last new state was seen; `None` before the first.
     last_ns: Option<u64>,
     last_seq: Option<(u64, u64)>,
-    /// Whether the newest state seen is the run's END_OF_RUN.
-    ended: bool,
+    /// If the newest state seen is the run's END_OF_RUN: whether it says the plant was stopped
+    /// before the end of its scenario.
+    end_of_run: Option<bool>,
     _bus: bus::Bus,
 }
 
@@ -304,7 +305,7 @@ impl PlantFarAway {
             states: bus.polled_inbox(bus::Depth::Latest)?,
             last_ns: None,
             last_seq: None,
-            ended: false,
+            end_of_run: None,
             _bus: bus,
         })
     }
@@ -319,7 +320,9 @@ impl PlantFarAway {
             if self.last_seq != Some(id) {
                 self.last_seq = Some(id);
                 self.last_ns = Some(now);
-                self.ended = s.is_end_of_run();
+                self.end_of_run = s
+                    .is_end_of_run()
+                    .then_some(s.header.flags & bus::payload::state_flags::STOPPED != 0);
             }
         }
         Ok(self
@@ -463,22 +466,29 @@ fn fly(
             }
         }
     }
-    // The controller ends by itself on the END_OF_RUN it is relayed; a controller that ended
-    // before this side saw one was stopped from outside (a signal), and the flight it served
-    // was cut short, however cleanly it exited.
+    // The controller ends by itself on the END_OF_RUN it is relayed. One that ended before this
+    // side saw it was stopped from outside (a signal); an END_OF_RUN flagged STOPPED ends a
+    // plant stopped before the end of its scenario. Either way the flight this side served was
+    // cut short, however cleanly the controller exited.
     if let Some(far) = &mut plant_far {
         let _ = far.silent()?;
-        if !far.ended {
-            let how = procs[ender]
-                .exit()
-                .map(|e| e.describe())
-                .unwrap_or_default();
-            return Ok(Verdict::Failed {
-                code: 1,
-                reason: format!(
-                    "the controller {how} before the plant's END_OF_RUN reached this side"
-                ),
-            });
+        let cut_short = match far.end_of_run {
+            None => Some(format!(
+                "the controller {} before the plant's END_OF_RUN reached this side",
+                procs[ender]
+                    .exit()
+                    .map(|e| e.describe())
+                    .unwrap_or_default()
+            )),
+            Some(true) => Some(
+                "the plant's side stopped its plant before the end of its flight (its \
+                 END_OF_RUN says so)"
+                    .to_string(),
+            ),
+            Some(false) => None,
+        };
+        if let Some(reason) = cut_short {
+            return Ok(Verdict::Failed { code: 1, reason });
         }
     }
     // Controller and monitor end on the plant's END_OF_RUN; a bridge relays until it is stopped.

@@ -1300,6 +1300,31 @@ fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
     assert_clean(hosts.domain(Host::B));
 }
 
+/// The plant's side stopped mid-flight (SIGTERM to its launch) ends its plant with an END_OF_RUN
+/// flagged STOPPED, which the controller ends on as on any: the controller's side must not call
+/// that flight clean. It exits 1 saying why; the plant's side says it was interrupted (130).
+#[test]
+fn the_controllers_side_fails_when_the_plants_side_is_stopped_mid_flight() {
+    let _serial = serial();
+    let hosts = TwoHosts::new("launchplantterm");
+    let (mut f, observer) = LaunchedSides::fly(&hosts, 6.0);
+    let launch = pids_with(&["launch", "--side", "plant", hosts.domain(Host::A)]);
+    assert_eq!(launch.len(), 1, "one plant's side: {launch:?}");
+    signal(launch[0], libc::SIGTERM);
+    drop(observer);
+    let (a, b, _) = f.finish();
+    let said_b = std::fs::read_to_string(&f.said_b).unwrap();
+    assert_eq!(a.code(), Some(130), "plant's side: {}", f.said_a());
+    assert_eq!(b.code(), Some(1), "controller's side: {said_b}");
+    assert!(
+        said_b.contains("the plant's side stopped its plant before the end of its flight"),
+        "{said_b}"
+    );
+    drop(f);
+    assert_clean(hosts.domain(Host::A));
+    assert_clean(hosts.domain(Host::B));
+}
+
 /// 5 % of the packets lost each way for 3 s, launched sides: TCP retransmits under Zenoh, so
 /// samples come late, or are dropped by the bridge's queue and counted lost; either way the
 /// monitor's counts add up to the processes' own, no process fails, and the plant is NORMAL

@@ -251,7 +251,7 @@ fn bad_input_fails_before_anything_flies() {
         nominal.replace("mass_kg = 1.0\ngravity", "mass_kg = -1.0\ngravity"),
     )
     .unwrap();
-    let cases: [(&[&str], &str); 19] = [
+    let cases: [(&[&str], &str); 21] = [
         (&["--controller", "lqr"], "--controller"),
         // A negative duration given either way reaches the plant as one value, checked there.
         (&["--duration=-1"], "duration_s"),
@@ -267,6 +267,7 @@ fn bad_input_fails_before_anything_flies() {
         ),
         (&["--foxglove", "127.0.0.1:99999"], "--foxglove"),
         (&["--gains", bad_gains.to_str().unwrap()], "lambda"),
+        (&["--gains", "/dev/null"], "--gains: cannot read /dev/null"),
         (
             &["--scenario", bad_scenario.to_str().unwrap()],
             "vehicle.mass_kg",
@@ -309,6 +310,10 @@ fn bad_input_fails_before_anything_flies() {
         (
             &["--side", "plant", "--connect", "tcp/127.0.0.1:99999"],
             "--connect",
+        ),
+        (
+            &["--side", "plant", "--listen", "udp/127.0.0.1:7447"],
+            "not `udp`",
         ),
     ];
     for (args, named) in cases {

@@ -45,8 +45,9 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 fn configure(cli: &Cli) -> Result<ControllerConfig, String> {
     Ok(ControllerConfig {
         domain: Domain::new(&cli.domain).map_err(|e| format!("--domain: {e}"))?,
-        gains: Gains::load(cli.controller, cli.gains.as_deref()).map_err(|e| e.to_string())?,
-        scenario: Scenario::load(&cli.scenario).map_err(|e| e.to_string())?,
+        gains: Gains::load(cli.controller, cli.gains.as_deref())
+            .map_err(|e| format!("--gains: {e}"))?,
+        scenario: Scenario::load(&cli.scenario).map_err(|e| format!("--scenario: {e}"))?,
         waiter: cli.wait.waiter(),
     })
 }
