@@ -1269,6 +1269,23 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
     assert_clean(hosts.domain(Host::B));
 }
 
+/// Both sides flying for `duration_s`, then SIGTERM to the one process whose command line has
+/// `words`: the two launches' exit statuses and what the controller's side said.
+fn sigterm_mid_flight(
+    hosts: &TwoHosts,
+    duration_s: f64,
+    words: &[&str],
+) -> (LaunchedSides, ExitStatus, ExitStatus, String) {
+    let (mut f, observer) = LaunchedSides::fly(hosts, duration_s);
+    let pids = pids_with(words);
+    assert_eq!(pids.len(), 1, "one process with {words:?}: {pids:?}");
+    signal(pids[0], libc::SIGTERM);
+    drop(observer);
+    let (a, b, _) = f.finish();
+    let said_b = std::fs::read_to_string(&f.said_b).unwrap();
+    (f, a, b, said_b)
+}
+
 /// A controller stopped from outside mid-flight exits 0 (its closing line says it was stopped),
 /// but the flight it served was cut short: the controller's side exits 1 and says why, and the
 /// plant's side flies its failsafe to the end and exits with the monitor's verdict, not 0.
@@ -1276,19 +1293,14 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
 fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
     let _serial = serial();
     let hosts = TwoHosts::new("launchctlterm");
-    let (mut f, observer) = LaunchedSides::fly(&hosts, 4.0);
     let controller = binary("controller");
-    let pids = pids_with(&[controller.to_str().unwrap(), hosts.domain(Host::B)]);
-    assert_eq!(pids.len(), 1, "one controller on B: {pids:?}");
-    signal(pids[0], libc::SIGTERM);
-    drop(observer);
-    let (a, b, _) = f.finish();
-    let said_b = std::fs::read_to_string(&f.said_b).unwrap();
-    assert!(
-        log_of(&f.out_b, "controller.log").contains("stopped by signal"),
-        "the controller itself ended cleanly: {}",
-        log_of(&f.out_b, "controller.log")
+    let (f, a, b, said_b) = sigterm_mid_flight(
+        &hosts,
+        4.0,
+        &[controller.to_str().unwrap(), hosts.domain(Host::B)],
     );
+    let log = log_of(&f.out_b, "controller.log");
+    assert!(log.contains("stopped by signal"), "ended cleanly: {log}");
     assert_eq!(b.code(), Some(1), "controller's side: {said_b}");
     assert!(
         said_b.contains("the controller exited with code 0 before the plant's END_OF_RUN"),
@@ -1307,13 +1319,11 @@ fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
 fn the_controllers_side_fails_when_the_plants_side_is_stopped_mid_flight() {
     let _serial = serial();
     let hosts = TwoHosts::new("launchplantterm");
-    let (mut f, observer) = LaunchedSides::fly(&hosts, 6.0);
-    let launch = pids_with(&["launch", "--side", "plant", hosts.domain(Host::A)]);
-    assert_eq!(launch.len(), 1, "one plant's side: {launch:?}");
-    signal(launch[0], libc::SIGTERM);
-    drop(observer);
-    let (a, b, _) = f.finish();
-    let said_b = std::fs::read_to_string(&f.said_b).unwrap();
+    let (f, a, b, said_b) = sigterm_mid_flight(
+        &hosts,
+        6.0,
+        &["launch", "--side", "plant", hosts.domain(Host::A)],
+    );
     assert_eq!(a.code(), Some(130), "plant's side: {}", f.said_a());
     assert_eq!(b.code(), Some(1), "controller's side: {said_b}");
     assert!(
