@@ -310,9 +310,9 @@ impl PlantFarAway {
         })
     }
 
-    /// Why the flight is over, if the plant's side has been silent for [`PLANT_SILENCE_NS`]
-    /// since its last state (before the first, this side waits for it: the other side may be
-    /// started at any time).
+    /// Takes the states that came (noting an END_OF_RUN) and says why the flight is over, if
+    /// the plant's side has been silent for [`PLANT_SILENCE_NS`] since its last state (before
+    /// the first, this side waits for it: the other side may be started at any time).
     fn silent(&mut self) -> Result<Option<String>, SupervisorError> {
         let now = rt::now_ns();
         while let Some(s) = self.states.take().map_err(SupervisorError::from)? {
@@ -320,10 +320,10 @@ impl PlantFarAway {
             if self.last_seq != Some(id) {
                 self.last_seq = Some(id);
                 self.last_ns = Some(now);
-                self.end_of_run = s
-                    .is_end_of_run()
-                    .then_some(s.header.flags & bus::payload::state_flags::STOPPED != 0);
             }
+            self.end_of_run = s
+                .is_end_of_run()
+                .then_some(s.header.flags & bus::payload::state_flags::STOPPED != 0);
         }
         Ok(self
             .last_ns

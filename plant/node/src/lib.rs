@@ -296,6 +296,9 @@ fn fly(
             }
         }
         if report.stopped_early {
+            // The END_OF_RUN follows this state as after any period, with the next numbers.
+            seq += 1;
+            tick += 1;
             break;
         }
         let in_hand = rt::now_ns();

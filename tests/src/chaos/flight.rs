@@ -139,15 +139,19 @@ pub(super) fn flight_trial(config: &TrialConfig, result: &mut TrialResult) -> st
                 .shm_files_before_fault
                 .push(bus::cleanup::domain_files(&domain).len());
             misses_at_fault = seen.deadline_misses;
+            // The fault's time is taken around the signal, not before the listing of the
+            // domain's files: beside `stress-ng --cpu 2` the listing and the signal took 0.5 to
+            // 4.3 ms, while the controller answered on, and a failsafe on time was judged late.
+            let sending = rt::now_ns();
             match config.fault {
                 Fault::Kill => procs[target].signal(Signal::KILL),
                 Fault::Stop => procs[target].signal(Signal::STOP),
             }
-            // The fault's time is taken once the signal is sent, not before the listing of the
-            // domain's files: beside `stress-ng --cpu 2` the listing and the signal took 0.5 to
-            // 4.3 ms, while the controller answered on, and a failsafe on time was judged late.
             fault_ns = rt::now_ns();
             result.fault_at_s.push(sim_time_at(&s, fault_ns));
+            result
+                .fault_sending_s
+                .push((fault_ns - sending) as f64 * 1e-9);
             plant_down = config.target == Target::Plant;
             restart_at_ns = Some(fault_ns + (config.delay_s * 1e9) as u64);
             faults_done += 1;

@@ -38,7 +38,7 @@ pub(super) fn judge(
 
     match config.target {
         Target::Controller => {
-            result.failsafe_after_s = failsafe_after_s(seen, &result.fault_at_s, PERIOD_S);
+            result.failsafe_after_s = failsafe_after_s(seen, result, PERIOD_S);
             let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S;
             result.checks.push(Check::judged(
                 "failsafe within timeout + 2 periods",
@@ -178,9 +178,10 @@ fn judge_stall(
     ));
     let hold_s = config.delay_s;
     if hold_s > COMMAND_TIMEOUT_S {
-        result.failsafe_after_s = failsafe_after_s(seen, &result.fault_at_s, 2.0 * PERIOD_S);
-        // The fault time is the runner's estimate from the newest state (5 ms polls), so the
-        // bound has the poll interval beside the two periods.
+        result.failsafe_after_s = failsafe_after_s(seen, result, 2.0 * PERIOD_S);
+        // The fault time is extrapolated from the newest state to just after the signal, so the
+        // bounds have 10 ms beside the two periods for that state's lateness, and the lower one
+        // the time the signal took to send.
         let bound = COMMAND_TIMEOUT_S + 2.0 * PERIOD_S + 0.01;
         result.checks.push(Check::judged(
             "the failsafe flies the stall from the command timeout on",
@@ -188,7 +189,8 @@ fn judge_stall(
                 && result
                     .failsafe_after_s
                     .iter()
-                    .all(|&t| (COMMAND_TIMEOUT_S - 0.01..=bound).contains(&t)),
+                    .zip(sending_s(result))
+                    .all(|(&t, sending)| (COMMAND_TIMEOUT_S - 0.01 - sending..=bound).contains(&t)),
             format!(
                 "{:?} s after the stop (bound {bound} s)",
                 result.failsafe_after_s
@@ -225,21 +227,28 @@ fn judge_stall(
     ));
 }
 
+/// How long each fault's signal took to send (0 where not measured).
+fn sending_s(result: &TrialResult) -> impl Iterator<Item = f64> + '_ {
+    (0..result.fault_at_s.len()).map(|i| result.fault_sending_s.get(i).copied().unwrap_or(0.0))
+}
+
 /// From each fault to the first FAILSAFE entry at most `early_s` before it (the fault time is an
-/// estimate), s; infinite where none came.
-fn failsafe_after_s(seen: &Observed, fault_at_s: &[f64], early_s: f64) -> Vec<f64> {
+/// estimate) or before its signal was sent, s; infinite where none came.
+fn failsafe_after_s(seen: &Observed, result: &TrialResult, early_s: f64) -> Vec<f64> {
     let entries: Vec<f64> = seen
         .mode_changes
         .iter()
         .filter(|(_, m)| *m == mode::FAILSAFE)
         .map(|(t, _)| *t)
         .collect();
-    fault_at_s
+    result
+        .fault_at_s
         .iter()
-        .map(|f| {
+        .zip(sending_s(result))
+        .map(|(f, sending)| {
             entries
                 .iter()
-                .find(|&&t| t >= f - early_s)
+                .find(|&&t| t >= f - early_s - sending)
                 .map_or(f64::INFINITY, |t| t - f)
         })
         .collect()

@@ -206,8 +206,11 @@ pub struct TrialResult {
     pub target: Target,
     pub fault: Fault,
     pub domain: String,
-    /// Simulated time of each fault.
+    /// Simulated time of each fault (of flights: just after its signal was sent).
     pub fault_at_s: Vec<f64>,
+    /// How long each flight's fault signal took to send, s: the fault lies up to that much
+    /// before its `fault_at_s` (a runner preempted around `kill` on a loaded machine).
+    pub fault_sending_s: Vec<f64>,
     /// From each fault to the failsafe taking over, s (controller trials).
     pub failsafe_after_s: Vec<f64>,
     /// From each restart (or SIGCONT) to the position error being under 10 cm again, s.
@@ -288,6 +291,7 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
         fault: config.fault,
         domain: config.domain.clone(),
         fault_at_s: Vec::new(),
+        fault_sending_s: Vec::new(),
         failsafe_after_s: Vec::new(),
         recovered_after_s: Vec::new(),
         samples_lost: 0,
