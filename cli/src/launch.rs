@@ -310,10 +310,8 @@ impl PlantFarAway {
         })
     }
 
-    /// Takes the states that came (noting an END_OF_RUN) and says why the flight is over, if
-    /// the plant's side has been silent for [`PLANT_SILENCE_NS`] since its last state (before
-    /// the first, this side waits for it: the other side may be started at any time).
-    fn silent(&mut self) -> Result<Option<String>, SupervisorError> {
+    /// Takes the states that came: when the newest is, and whether it is an END_OF_RUN.
+    fn take_new(&mut self) -> Result<(), SupervisorError> {
         let now = rt::now_ns();
         while let Some(s) = self.states.take().map_err(SupervisorError::from)? {
             let id = (s.header.run_id, s.header.seq);
@@ -325,6 +323,15 @@ impl PlantFarAway {
                 .is_end_of_run()
                 .then_some(s.header.flags & bus::payload::state_flags::STOPPED != 0);
         }
+        Ok(())
+    }
+
+    /// Why the flight is over, if the plant's side has been silent for [`PLANT_SILENCE_NS`]
+    /// since its last state (before the first, this side waits for it: the other side may be
+    /// started at any time).
+    fn silent(&mut self) -> Result<Option<String>, SupervisorError> {
+        self.take_new()?;
+        let now = rt::now_ns();
         Ok(self
             .last_ns
             .filter(|&t| now - t > PLANT_SILENCE_NS)
@@ -471,7 +478,7 @@ fn fly(
     // plant stopped before the end of its scenario. Either way the flight this side served was
     // cut short, however cleanly the controller exited.
     if let Some(far) = &mut plant_far {
-        let _ = far.silent()?;
+        far.take_new()?;
         let cut_short = match far.end_of_run {
             None => Some(format!(
                 "the controller {} before the plant's END_OF_RUN reached this side",

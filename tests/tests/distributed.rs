@@ -1145,6 +1145,13 @@ impl LaunchedSides {
         (sides, observer)
     }
 
+    /// Both launches gone (their processes reaped): both domains hold nothing.
+    fn leave_clean(self, hosts: &TwoHosts) {
+        drop(self);
+        assert_clean(hosts.domain(Host::A));
+        assert_clean(hosts.domain(Host::B));
+    }
+
     /// What the plant's side's launch said on stderr so far.
     fn said_a(&self) -> String {
         std::fs::read_to_string(&self.said_a).unwrap()
@@ -1264,9 +1271,7 @@ fn each_sides_launcher_restarts_its_killed_bridge() {
         reasons.contains(&Corruption::UnexpectedFailsafe),
         "{reasons:?}"
     );
-    drop(f);
-    assert_clean(hosts.domain(Host::A));
-    assert_clean(hosts.domain(Host::B));
+    f.leave_clean(&hosts);
 }
 
 /// Both sides flying for `duration_s`, then SIGTERM to the one process whose command line has
@@ -1307,9 +1312,7 @@ fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
         "{said_b}"
     );
     assert!(!a.success(), "plant's side: {}", f.said_a());
-    drop(f);
-    assert_clean(hosts.domain(Host::A));
-    assert_clean(hosts.domain(Host::B));
+    f.leave_clean(&hosts);
 }
 
 /// The plant's side stopped mid-flight (SIGTERM to its launch) ends its plant with an END_OF_RUN
@@ -1330,9 +1333,7 @@ fn the_controllers_side_fails_when_the_plants_side_is_stopped_mid_flight() {
         said_b.contains("the plant's side stopped its plant before the end of its flight"),
         "{said_b}"
     );
-    drop(f);
-    assert_clean(hosts.domain(Host::A));
-    assert_clean(hosts.domain(Host::B));
+    f.leave_clean(&hosts);
 }
 
 /// 5 % of the packets lost each way for 3 s, launched sides: TCP retransmits under Zenoh, so
@@ -1394,9 +1395,7 @@ fn loss_on_the_link_is_accounted_for_and_the_loop_flies_on() {
         verdict == "clean",
         "exit {code}, verdict {verdict}"
     );
-    drop(f);
-    assert_clean(hosts.domain(Host::A));
-    assert_clean(hosts.domain(Host::B));
+    f.leave_clean(&hosts);
 }
 
 // ---- PSO workers on the other host ----
