@@ -175,6 +175,7 @@ fn fly_processes(flight: &Flight, stop: &Stop) -> Result<FlightCpu, BenchError> 
             Mode::Lockstep => vec!["--lockstep".to_string()],
         })
         .args(&loop_args)
+        .args(settings.plant_args())
         .args(cpu_args(settings.cpu(PLANT_CPU)));
     // In the launch script's order; the plant flies once iceoryx2 shows it the other two.
     let mut procs = Vec::new();

@@ -80,8 +80,9 @@ struct PipelineArgs {
     /// Length of each flight and of each cyclictest run, s.
     #[arg(long, default_value_t = 20, value_parser = value_parser!(u64).range(1..=3600))]
     duration: u64,
-    /// Fly 7 cases (the default settings idle and loaded, each beside SCHED_OTHER, with idle
-    /// states allowed, and the event and spin waits) instead of the full matrix of 49.
+    /// Fly 9 cases (the default settings idle and loaded, each beside SCHED_OTHER and without
+    /// the warm-up ping, with idle states allowed, and the event and spin waits) instead of the
+    /// full matrix of 51.
     #[arg(long)]
     quick: bool,
 }

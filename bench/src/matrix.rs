@@ -49,6 +49,9 @@ pub struct Settings {
     pub loaded: bool,
     /// Plant and controller hold `/dev/cpu_dma_latency` at 0 (`--no-idle-states`).
     pub no_idle_states: bool,
+    /// The plant rehearses each period's round trip before its deadline (the default; off:
+    /// `--no-warm-up`).
+    pub warm_up: bool,
 }
 
 fn wait_name<S: serde::Serializer>(w: &WaitStrategy, s: S) -> Result<S::Ok, S::Error> {
@@ -63,6 +66,7 @@ impl Settings {
         policy: Policy::Auto,
         loaded: false,
         no_idle_states: true,
+        warm_up: true,
     };
 
     /// The default settings on a machine `loaded` or not.
@@ -89,6 +93,9 @@ impl Settings {
         if !self.no_idle_states {
             parts.push("allow-idle-states");
         }
+        if !self.warm_up {
+            parts.push("no-warm-up");
+        }
         parts.join("-")
     }
 
@@ -112,14 +119,23 @@ impl Settings {
         args
     }
 
+    /// Arguments only the plant takes.
+    pub fn plant_args(&self) -> Vec<String> {
+        if self.warm_up {
+            Vec::new()
+        } else {
+            vec!["--no-warm-up".into()]
+        }
+    }
+
     pub fn cpu(&self, cpu: usize) -> Option<usize> {
         self.pinned.then_some(cpu)
     }
 }
 
 /// Every combination of wait strategy, pinning, timer slack, scheduling policy (the default and
-/// SCHED_OTHER) and machine state (48), and the default settings with idle states allowed,
-/// grouped by machine state.
+/// SCHED_OTHER) and machine state (48), the default settings with idle states allowed, and
+/// without the warm-up ping idle and loaded, grouped by machine state.
 pub fn full() -> Vec<Settings> {
     let mut all = Vec::new();
     for loaded in [false, true] {
@@ -138,10 +154,14 @@ pub fn full() -> Vec<Settings> {
                             policy,
                             loaded,
                             no_idle_states: true,
+                            warm_up: true,
                         };
                         all.push(s);
                         if s == Settings::DEFAULT {
                             all.push(allow_idle_states());
+                        }
+                        if s == Settings::default_on(loaded) {
+                            all.push(no_warm_up(s));
                         }
                     }
                 }
@@ -151,8 +171,8 @@ pub fn full() -> Vec<Settings> {
     all
 }
 
-/// The default settings idle and loaded, each beside SCHED_OTHER (the old default), with idle
-/// states allowed, and the other two wait strategies.
+/// The default settings idle and loaded, each beside SCHED_OTHER (the old default) and without
+/// the warm-up ping, with idle states allowed, and the other two wait strategies.
 pub fn quick() -> Vec<Settings> {
     let d = Settings::DEFAULT;
     let other = |s: Settings| Settings {
@@ -162,6 +182,7 @@ pub fn quick() -> Vec<Settings> {
     vec![
         d,
         other(d),
+        no_warm_up(d),
         allow_idle_states(),
         Settings {
             wait: WaitStrategy::Event,
@@ -173,7 +194,15 @@ pub fn quick() -> Vec<Settings> {
         },
         Settings::default_on(true),
         other(Settings::default_on(true)),
+        no_warm_up(Settings::default_on(true)),
     ]
+}
+
+fn no_warm_up(s: Settings) -> Settings {
+    Settings {
+        warm_up: false,
+        ..s
+    }
 }
 
 fn allow_idle_states() -> Settings {
@@ -190,12 +219,13 @@ mod tests {
     #[test]
     fn the_full_matrix_has_every_combination_once_and_the_idle_states_case() {
         let all = full();
-        assert_eq!(all.len(), 49);
+        assert_eq!(all.len(), 51);
         let mut names: Vec<String> = all.iter().map(Settings::name).collect();
         names.sort();
         names.dedup();
-        assert_eq!(names.len(), 49);
+        assert_eq!(names.len(), 51);
         assert_eq!(all.iter().filter(|s| !s.no_idle_states).count(), 1);
+        assert_eq!(all.iter().filter(|s| !s.warm_up).count(), 2);
         assert!(quick().iter().all(|s| all.contains(s)));
     }
 

@@ -117,6 +117,12 @@ impl Domain {
         format!("{}/{}", self.0, topic.name())
     }
 
+    /// `<domain>/warm_up/<topic>`: the topic's warm-up lane (`Bus::warm_up_outbox`), a service
+    /// of its own, so that no reader of the topic ever sees a warm-up ping.
+    pub fn warm_up_service_name(&self, topic: Topic) -> String {
+        format!("{}/warm_up/{}", self.0, topic.name())
+    }
+
     /// An iceoryx2 configuration whose global prefix is [`Domain::prefix`], so that resources of
     /// different domains never share a name, built in code (no configuration file is read).
     pub fn config(&self) -> Config {
@@ -154,6 +160,7 @@ mod tests {
         let d = Domain::new("lab1").unwrap();
         assert_eq!(d.prefix(), "ql_lab1.");
         assert_eq!(d.service_name(Topic::State), "lab1/state");
+        assert_eq!(d.warm_up_service_name(Topic::State), "lab1/warm_up/state");
         assert_eq!(d.config().global.prefix.as_bytes(), b"ql_lab1.");
     }
 

@@ -98,7 +98,8 @@ pub struct Bus {
 pub struct Outbox<T: Payload> {
     service: publish_subscribe::PortFactory<ipc::Service, T, ()>,
     publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    /// `None` on a warm-up lane, whose readers poll.
+    notifier: Option<Notifier<ipc::Service>>,
 }
 
 /// Receives one topic; [`Inbox::wait_readable`] sleeps until its event fires.
@@ -171,8 +172,8 @@ impl Bus {
 
     /// A publisher of `T`'s topic with its notifier.
     pub fn outbox<T: Payload>(&self) -> Result<Outbox<T>, BusError> {
-        let service = self.publish_subscribe::<T>()?;
         let name = self.domain.service_name(T::TOPIC);
+        let service = self.publish_subscribe::<T>(&name)?;
         let publisher = self.publisher(&service, &name)?;
         let notifier = self
             .event(T::TOPIC)?
@@ -183,8 +184,30 @@ impl Bus {
         Ok(Outbox {
             service,
             publisher,
-            notifier,
+            notifier: Some(notifier),
         })
+    }
+
+    /// A publisher on the warm-up lane of `T`'s topic ([`Domain::warm_up_service_name`]): the
+    /// same payload through the same code as the topic, on a service of its own that nobody
+    /// else reads, and without a notifier (its reader polls). See `docs/pipeline.md`, "Warm-up
+    /// ping".
+    pub fn warm_up_outbox<T: Payload>(&self) -> Result<Outbox<T>, BusError> {
+        let name = self.domain.warm_up_service_name(T::TOPIC);
+        let service = self.publish_subscribe::<T>(&name)?;
+        let publisher = self.publisher(&service, &name)?;
+        Ok(Outbox {
+            service,
+            publisher,
+            notifier: None,
+        })
+    }
+
+    /// A polled reader of the warm-up lane of `T`'s topic, newest sample only, without history
+    /// (a ping of an earlier period is worth nothing).
+    pub fn warm_up_inbox<T: Payload>(&self) -> Result<Inbox<T>, BusError> {
+        let name = self.domain.warm_up_service_name(T::TOPIC);
+        self.open_inbox(&name, Depth::Latest, false, false)
     }
 
     /// The topic's publisher. On a topic that admits one, a restarted process may find its dead
@@ -222,31 +245,32 @@ impl Bus {
 
     /// A subscriber of `T`'s topic with its listener.
     pub fn inbox<T: Payload>(&self, depth: Depth) -> Result<Inbox<T>, BusError> {
-        self.open_inbox(depth, true, true)
+        self.open_inbox(&self.domain.service_name(T::TOPIC), depth, true, true)
     }
 
     /// [`Bus::inbox`] without the topic's history: only what is published from now on. For a
     /// relay, to which the sample published before it subscribed is one it (or the relay it
     /// replaces) has passed on already.
     pub fn live_inbox<T: Payload>(&self, depth: Depth) -> Result<Inbox<T>, BusError> {
-        self.open_inbox(depth, true, false)
+        self.open_inbox(&self.domain.service_name(T::TOPIC), depth, true, false)
     }
 
     /// A subscriber of `T`'s topic without a listener, for a reader that drains on its own
     /// schedule: publishers do not spend a notification on it (a system call per listener on
     /// the loop's path). Its [`Inbox::wait_readable`] sleeps until the deadline.
     pub fn polled_inbox<T: Payload>(&self, depth: Depth) -> Result<Inbox<T>, BusError> {
-        self.open_inbox(depth, false, true)
+        self.open_inbox(&self.domain.service_name(T::TOPIC), depth, false, true)
     }
 
+    /// A subscriber of the service `name`, which carries `T`: its topic or its warm-up lane.
     fn open_inbox<T: Payload>(
         &self,
+        name: &str,
         depth: Depth,
         listen: bool,
         history: bool,
     ) -> Result<Inbox<T>, BusError> {
-        let service = self.publish_subscribe::<T>()?;
-        let name = self.domain.service_name(T::TOPIC);
+        let service = self.publish_subscribe::<T>(name)?;
         let buffer = match depth {
             Depth::Latest => 1,
             Depth::Every => DEEP_BUFFER,
@@ -257,13 +281,13 @@ impl Bus {
         }
         let subscriber = builder
             .create()
-            .map_err(|e| port_error(&name, "creating the subscriber", e))?;
+            .map_err(|e| port_error(name, "creating the subscriber", e))?;
         let listener = if listen {
             let listener = self
                 .event(T::TOPIC)?
                 .listener_builder()
                 .create()
-                .map_err(|e| port_error(&name, "creating the listener", e))?;
+                .map_err(|e| port_error(name, "creating the listener", e))?;
             // SAFETY: the descriptor belongs to the listener, which lives as long as the inbox.
             let fd = unsafe { listener.file_descriptor().native_handle() };
             Some((listener, fd))
@@ -278,14 +302,15 @@ impl Bus {
         })
     }
 
-    /// The one place a topic's data service is opened: every process asks for exactly these
-    /// settings, so whichever creates the service, the others can open it.
+    /// The one place a data service (`name`: `T`'s topic or its warm-up lane) is opened: every
+    /// process asks for exactly these settings, so whichever creates the service, the others
+    /// can open it.
     fn publish_subscribe<T: Payload>(
         &self,
+        name: &str,
     ) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, BusError> {
-        let name = self.domain.service_name(T::TOPIC);
         let service_name =
-            ServiceName::new(&name).map_err(|e| port_error(&name, "naming the service", e))?;
+            ServiceName::new(name).map_err(|e| port_error(name, "naming the service", e))?;
         retry_transient(|| {
             self.node
                 .service_builder(&service_name)
@@ -302,10 +327,10 @@ impl Bus {
             OpenFailure::Final(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
                 PublishSubscribeOpenError::IncompatibleTypes,
             )) => BusError::IncompatibleSchema {
-                service: name.clone(),
+                service: name.to_string(),
                 ours: T::TYPE_NAME,
             },
-            other => other.into_bus_error(&name, "opening the topic"),
+            other => other.into_bus_error(name, "opening the topic"),
         })
         .and_then(|service| {
             // iceoryx2 opens a service that admits at least what is asked: one created by
@@ -315,7 +340,7 @@ impl Bus {
                 Ok(service)
             } else {
                 Err(BusError::TopicWidened {
-                    service: name.clone(),
+                    service: name.to_string(),
                     admits,
                     ours: T::TOPIC.max_publishers(),
                 })
@@ -357,9 +382,9 @@ impl<T: Payload> Outbox<T> {
             .write_payload(*sample)
             .send()
             .map_err(|e| self.error("sending", e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| self.error("notifying", e))?;
+        if let Some(notifier) = &self.notifier {
+            notifier.notify().map_err(|e| self.error("notifying", e))?;
+        }
         Ok(reached)
     }
 

@@ -121,7 +121,22 @@ impl Waiter {
         &mut self,
         inbox: &Inbox<T>,
         deadline_ns: u64,
+        accept: impl FnMut(&T) -> bool,
+    ) -> Result<Option<T>, BusError> {
+        self.wait_serving(inbox, deadline_ns, accept, || Ok(()))
+    }
+
+    /// [`Waiter::wait`] that also calls `serve` at every turn in which `inbox` held nothing
+    /// accepted, before it spins, sleeps or blocks again: how a reader answers a second, polled
+    /// inbox (the controller's warm-up pings) while it waits for the first. `serve` must be
+    /// short: it runs inside the spin.
+    #[inline]
+    pub fn wait_serving<T: Payload>(
+        &mut self,
+        inbox: &Inbox<T>,
+        deadline_ns: u64,
         mut accept: impl FnMut(&T) -> bool,
+        mut serve: impl FnMut() -> Result<(), BusError>,
     ) -> Result<Option<T>, BusError> {
         let anchor = self.expected_ns.unwrap_or_else(rt::now_ns);
         let (mut spin_from, mut spin_until) = (
@@ -140,6 +155,7 @@ impl Waiter {
             if found.is_some() {
                 return Ok(found);
             }
+            serve()?;
             let now = rt::now_ns();
             if now >= deadline_ns {
                 return Ok(None);

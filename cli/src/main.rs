@@ -69,6 +69,9 @@ struct LaunchArgs {
     /// Do not hold /dev/cpu_dma_latency at 0 during the flight.
     #[arg(long)]
     allow_idle_states: bool,
+    /// Do not rehearse each period's round trip before its deadline (the plant's warm-up ping).
+    #[arg(long)]
+    no_warm_up: bool,
     /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
     #[arg(long, allow_negative_numbers = true)]
     max_miss_rate: Option<f64>,
@@ -334,6 +337,9 @@ fn configure(a: LaunchArgs) -> Result<LaunchConfig, String> {
     let mut plant = vec![opt("scenario", &a.scenario), "--await-monitor".into()];
     if let Some(b) = &a.command_budget_us {
         plant.push(opt("command-budget-us", b));
+    }
+    if a.no_warm_up {
+        plant.push("--no-warm-up".into());
     }
     let mut controller = vec![
         opt(

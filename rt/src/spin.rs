@@ -161,21 +161,31 @@ impl PreciseSleeper {
     /// the sleep short, which returns at once), to measure its own lateness by.
     #[inline]
     pub fn sleep_until_ns(&mut self, deadline_ns: u64) -> u64 {
+        match self.wake_before_ns(deadline_ns) {
+            Some(woke) if woke < deadline_ns => spin_until_ns(deadline_ns),
+            Some(woke) => woke,
+            None => now_ns(),
+        }
+    }
+
+    /// The sleep of [`PreciseSleeper::sleep_until_ns`] without its spin: sleeps until
+    /// `deadline_ns - lead`, learns how late that wake-up was, and returns the time it woke,
+    /// usually before `deadline_ns`, so that the caller can use the lead (the plant's warm-up
+    /// ping) before it spins to the deadline with [`spin_until_ns`]. `None` when a signal cut
+    /// the sleep short.
+    #[inline]
+    pub fn wake_before_ns(&mut self, deadline_ns: u64) -> Option<u64> {
         let lead = self.lead_ns();
         if lead == 0 {
-            sleep_until_ns(deadline_ns);
-            return now_ns();
+            return sleep_until_ns(deadline_ns).then(now_ns);
         }
         let early = deadline_ns.saturating_sub(lead);
         if !sleep_until_ns(early) {
-            return now_ns();
+            return None;
         }
         let woke = now_ns();
         self.lateness.record(woke.saturating_sub(early));
-        if woke >= deadline_ns {
-            return woke;
-        }
-        spin_until_ns(deadline_ns)
+        Some(woke)
     }
 }
 

@@ -89,17 +89,48 @@ fn realtime_flight_of_two_seconds() {
         "wall time {}",
         s.wall_time_s
     );
-    // Our loops allocate nothing; iceoryx2 0.10 allocates a small block per loaned sample (and
-    // occasionally while notifying), which is all these counts may hold.
+    // The warm-up pings: sent by the plant in the lead before its deadlines, answered by the
+    // controller on lanes the monitor does not read (its counts above are the loop's alone).
+    // Each side counts its own: the plant counts the answers it received in time, which the
+    // controller must have sent, and the controller answers each ping once.
+    let controller_log = std::fs::read_to_string(out.join("controller.log")).unwrap();
+    let pings: u64 = plant_log
+        .split_once(" warm-up pings answered of ")
+        .and_then(|(_, tail)| tail.split(',').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no warm-up pings in {plant_log}"));
+    let answered_in_time = said(" warm-up pings answered");
+    let answered: u64 = controller_log
+        .split_once(" warm-up pings answered")
+        .and_then(|(head, _)| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no warm-up pings in {controller_log}"));
     assert!(
-        s.plant_heap_allocations <= 2 * s.state.published,
-        "plant: {}",
-        s.plant_heap_allocations
+        answered_in_time > 0
+            && answered_in_time <= answered
+            && answered <= pings
+            && pings <= s.ticks,
+        "pings {pings}, answered {answered} (in time {answered_in_time}), ticks {}",
+        s.ticks
+    );
+    // Our loops allocate nothing; iceoryx2 0.10 allocates a small block per loaned sample (each
+    // state or command, and each warm-up ping or answer): one per sample (but the last, counted
+    // before it was loaned). Beyond it, iceoryx2 allocates now and then while notifying, and
+    // the controller 60-110 times more in a flight with warm-up pings than without (measured
+    // in 10 s and 2 s flights; not traced to its call site): these counts may hold that, and
+    // nothing in proportion to the flight.
+    let loans = |samples: u64| samples - 1..=samples + samples / 100 + 150;
+    assert!(
+        loans(s.state.published + pings).contains(&s.plant_heap_allocations),
+        "plant: {} for {} states and {pings} pings",
+        s.plant_heap_allocations,
+        s.state.published
     );
     assert!(
-        s.controller_heap_allocations <= 2 * s.command.published,
-        "controller: {}",
-        s.controller_heap_allocations
+        loans(s.command.published + answered).contains(&s.controller_heap_allocations),
+        "controller: {} for {} commands and {answered} answers",
+        s.controller_heap_allocations,
+        s.command.published
     );
 
     // The other files: samples, histogram, plots.

@@ -363,8 +363,9 @@ fn pipeline_targets(run: &PipelineRun) -> Vec<Target> {
                     s.state.published,
                     s.controller_heap_allocations,
                     if per_sample > 0.0 {
-                        "; iceoryx2 0.10 allocates one Rc per loaned sample and offers no \
-                         publish path without it (docs/pipeline.md, Heap allocations)"
+                        "; iceoryx2 0.10 allocates one Rc per loaned sample (each state, and \
+                         each warm-up ping the plant sends before it) and offers no publish \
+                         path without it (docs/pipeline.md, Heap allocations)"
                     } else {
                         ""
                     }

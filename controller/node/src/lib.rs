@@ -32,6 +32,8 @@ pub struct ControllerReport {
     /// Heap allocations between the first command and the end (counted when the binary
     /// installs `rt::CountingAllocator`).
     pub loop_allocations: u64,
+    /// The plant's warm-up pings answered (see `plant_node::WarmUp`).
+    pub warm_up_answers: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -76,6 +78,10 @@ impl Staleness {
         self.reported = false;
     }
 }
+
+/// The least time before a ping's deadline in which the controller still answers it: its
+/// compute and send (a few µs), so that a rehearsal never holds up the state that follows.
+const WARM_UP_ANSWER_NS: u64 = 10_000;
 
 /// How long a run that asks for gains by id waits for them to arrive on the gains topic.
 const GAINS_WAIT_NS: u64 = 1_000_000_000;
@@ -147,7 +153,21 @@ pub fn run(
     let states = bus.inbox::<StateSample>(Depth::Latest)?;
     let commands = bus.outbox::<CommandSample>()?;
     let gains_topic = bus.inbox::<GainsSample>(Depth::Latest)?;
+    // The plant's warm-up pings (plant_node::WarmUp): optional, so a lane that cannot be opened
+    // or fails later costs the rehearsal, never the flight.
+    let mut warm_up = bus
+        .warm_up_inbox::<StateSample>()
+        .and_then(|pings| Ok((pings, bus.warm_up_outbox::<CommandSample>()?)))
+        .inspect_err(|e| rt::say!("controller: warning: no warm-up answers: {e}"))
+        .ok();
     let mut controller = AnyController::new(&config.gains, &config.scenario.vehicle);
+    // The law a warm-up ping is computed on: a copy of the one flying, taken at each ping, so
+    // that rehearsing touches what the period's update will and changes nothing of it.
+    let mut rehearsal = controller.clone();
+    let mut rehearsed_tick = None;
+    // Lockstep has no lead to rehearse in, and polling a second inbox at every turn of its
+    // spin made a lockstep episode take 6x longer.
+    let mut lockstep = false;
     let trajectory = Trajectory::new(config.scenario.reference);
     let dt = config.scenario.dt_s;
     let period_ns = (dt * 1e9).round() as u64;
@@ -169,7 +189,53 @@ pub fn run(
             Some((run, tick)) => s.header.run_id != run || s.header.tick > tick,
             None => true,
         };
-        let Some(state) = waiter.wait(&states, rt::now_ns() + IDLE_CHECK_NS, newer)? else {
+        // A ping of this run's next period, answered once and only while its state is not
+        // about to land: a stale, foreign, repeated or late one costs a take and nothing more.
+        let mut lane_failed = None;
+        let answer_ping = || -> Result<(), BusError> {
+            let Some((pings, answers)) = warm_up.as_ref().filter(|_| !lockstep) else {
+                return Ok(());
+            };
+            let ping = match pings.take_latest() {
+                Ok(Some(ping)) => ping,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    lane_failed = Some(e);
+                    return Ok(());
+                }
+            };
+            let Some((run, tick)) = last else {
+                return Ok(());
+            };
+            let p = &ping.header;
+            if p.run_id != run
+                || p.tick != tick + 1
+                || rehearsed_tick == Some(p.tick)
+                || rt::now_ns() + WARM_UP_ANSWER_NS > p.deadline_ns
+                || ping.is_end_of_run()
+                || !ping.is_finite()
+            {
+                return Ok(());
+            }
+            rehearsed_tick = Some(p.tick);
+            rehearsal.clone_from(&controller);
+            let (body, _) = law_output(&mut rehearsal, &trajectory, &ping, dt);
+            match answers.send(&CommandSample {
+                body,
+                ..CommandSample::answering(&ping)
+            }) {
+                Ok(_) => report.warm_up_answers += 1,
+                Err(e) => lane_failed = Some(e),
+            }
+            Ok(())
+        };
+        let taken =
+            waiter.wait_serving(&states, rt::now_ns() + IDLE_CHECK_NS, newer, answer_ping)?;
+        if let Some(e) = lane_failed {
+            rt::say!("controller: warning: warm-up lane failed, answering no more pings: {e}");
+            warm_up = None;
+        }
+        let Some(state) = taken else {
             // Nothing new: no command is computed on old data. Say so once per outage.
             if let Some(silent) = stale.notice(rt::now_ns()) {
                 rt::say!(
@@ -247,26 +313,8 @@ pub fn run(
         last = Some((h.run_id, h.tick));
 
         let compute_start = rt::now_ns();
-        let plant_state = State::from(&state.body);
-        let reference = trajectory.sample(h.sim_time_s);
-        let out = controller.update(&ControlInput {
-            t_s: h.sim_time_s,
-            dt_s: since as f64 * dt,
-            state: &plant_state,
-            reference: &reference,
-        });
-        let q = out.attitude_setpoint;
-        let mut body = CommandBody {
-            u: out.wrench.to_array(),
-            reference_position_m: reference.position_m.into(),
-            reference_yaw_rad: reference.yaw_rad,
-            attitude_setpoint: [q.w, q.i, q.j, q.k],
-            ..CommandBody::default()
-        };
-        if let Some(t) = out.telemetry {
-            (body.sigma, body.alpha, body.beta) = (t.sigma, t.alpha, t.beta);
-            flags |= command_flags::HAS_TELEMETRY;
-        }
+        let (body, law_flags) = law_output(&mut controller, &trajectory, &state, since as f64 * dt);
+        flags |= law_flags;
         let publish = rt::now_ns();
         commands.send(&CommandSample {
             header: CommandHeader {
@@ -295,7 +343,7 @@ pub fn run(
         waiter.tidy(&states)?;
         // In real time the next state is due one period after this one's deadline, as late as
         // the plant usually is; in lockstep it follows the command at once.
-        let lockstep = h.flags & state_flags::LOCKSTEP != 0;
+        lockstep = h.flags & state_flags::LOCKSTEP != 0;
         waiter.expect(
             (!lockstep).then(|| arrivals.next(h.deadline_ns, h.publish_stamp_ns, period_ns)),
         );
@@ -313,6 +361,40 @@ pub fn run(
         }
     }
     Ok(report)
+}
+
+/// One update of `controller` on `state`, `dt_s` after the last: the command's body and its
+/// telemetry flag.
+#[inline]
+fn law_output(
+    controller: &mut AnyController,
+    trajectory: &Trajectory,
+    state: &StateSample,
+    dt_s: f64,
+) -> (CommandBody, u32) {
+    let t_s = state.header.sim_time_s;
+    let plant_state = State::from(&state.body);
+    let reference = trajectory.sample(t_s);
+    let out = controller.update(&ControlInput {
+        t_s,
+        dt_s,
+        state: &plant_state,
+        reference: &reference,
+    });
+    let q = out.attitude_setpoint;
+    let mut body = CommandBody {
+        u: out.wrench.to_array(),
+        reference_position_m: reference.position_m.into(),
+        reference_yaw_rad: reference.yaw_rad,
+        attitude_setpoint: [q.w, q.i, q.j, q.k],
+        ..CommandBody::default()
+    };
+    let mut flags = 0;
+    if let Some(t) = out.telemetry {
+        (body.sigma, body.alpha, body.beta) = (t.sigma, t.alpha, t.beta);
+        flags |= command_flags::HAS_TELEMETRY;
+    }
+    (body, flags)
 }
 
 /// A run asked for gains `id`: they were published just before it, so wait for them briefly.

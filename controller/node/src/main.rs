@@ -62,9 +62,10 @@ fn main() -> ExitCode {
         |config, stop| {
             node::run(config, stop).map(|r| {
                 format!(
-                    "{} commands over {} run(s), {} allocations in the loop, peak RSS {:.1} MB{}",
+                    "{} commands over {} run(s), {} warm-up pings answered, {} allocations in the loop, peak RSS {:.1} MB{}",
                     r.commands,
                     r.runs,
+                    r.warm_up_answers,
                     r.loop_allocations,
                     rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
                     if r.ended { "" } else { " (stopped by signal)" }

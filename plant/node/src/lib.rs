@@ -38,6 +38,9 @@ pub struct PlantConfig {
     /// lead is the 99.9th percentile of its own wake-up lateness plus a margin, up to this); 0
     /// sleeps to the deadline itself. See `fly`.
     pub wake_lead_ns: u64,
+    /// Real time: in the lead before each deadline, rehearse the period's round trip on the
+    /// warm-up lanes ([`WarmUp`]).
+    pub warm_up: bool,
     /// Wait for the monitor (subscribed to both topics) as well as the controller before flying.
     pub await_monitor: bool,
     pub ready_timeout: Duration,
@@ -60,6 +63,9 @@ pub struct PlantReport {
     /// longest of those delays.
     pub stalls: u64,
     pub longest_stall_ns: u64,
+    /// Warm-up pings sent, and answered before the deadline.
+    pub warm_up_pings: u64,
+    pub warm_up_answers: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -94,6 +100,15 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
     let bus = Bus::open(&config.domain, "plant")?;
     let states = bus.outbox::<StateSample>()?;
     let commands = bus.inbox::<CommandSample>(Depth::Latest)?;
+    // An optional rehearsal: a lane it cannot open (taken by another process, opened with
+    // other settings) costs the warm-up, not the flight.
+    let warm_up = if config.warm_up && !config.lockstep {
+        WarmUp::open(&bus)
+            .inspect_err(|e| rt::say!("plant: warning: no warm-up ping: {e}"))
+            .ok()
+    } else {
+        None
+    };
     // Subscribed before the peers are awaited, so that no request sent once they are is missed.
     let episodes = if config.serve {
         Some(bus.inbox::<EpisodeSample>(Depth::Latest)?)
@@ -102,7 +117,14 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
     };
     await_peers(config, &states, &commands, stop)?;
     let Some(episodes) = episodes else {
-        let report = fly(config, &states, &commands, EpisodeSample::default(), stop)?;
+        let report = fly(
+            config,
+            &states,
+            &commands,
+            warm_up.as_ref(),
+            EpisodeSample::default(),
+            stop,
+        )?;
         // Off the topic it no longer reads: who is still subscribed says who still flies.
         drop(commands);
         if !bus.linger_while("monitor", stop)? && !stop.load(Ordering::Relaxed) {
@@ -123,7 +145,7 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
             continue;
         };
         last_id = episode.id;
-        let r = fly(config, &states, &commands, episode, stop)?;
+        let r = fly(config, &states, &commands, None, episode, stop)?;
         total.ticks += r.ticks;
         total.published += r.published;
         total.deadline_misses += r.deadline_misses;
@@ -148,11 +170,67 @@ const STOP_CHECK_NS: u64 = 100_000_000;
 /// How often a serving plant looks at its stop flag while no episode is asked for.
 const IDLE_CHECK_NS: u64 = 100_000_000;
 
+/// The least time before a deadline in which a warm-up ping is still sent: what the rehearsal
+/// takes at p99 here (a round trip and the controller's compute).
+const WARM_UP_MIN_NS: u64 = 25_000;
+
+/// How long before the deadline the plant stops waiting for the warm-up answer: the state is
+/// never published late for a rehearsal.
+const WARM_UP_MARGIN_NS: u64 = 2_000;
+
+/// The period's round trip rehearsed just before it, on lanes of their own.
+///
+/// Between two periods the loop's path (iceoryx2's queues and code, the controller's law) goes
+/// cold: on this kind of VM a round trip paced at 2 ms takes 2-3x one flown back to back, and
+/// only a whole round trip just before restores it (docs/performance.md, "Why the misses").
+/// In the lead its precise sleep leaves before each deadline, where it would only spin, the
+/// plant sends the coming state as a ping on the warm-up lane of the state topic, and the
+/// controller answers it, computed on a copy of its law, on the command topic's lane. Nobody
+/// else reads the lanes: the monitor, the recorder and the watchdogs see nothing of it, and an
+/// answer is never flown.
+pub struct WarmUp {
+    pings: bus::Outbox<StateSample>,
+    answers: bus::Inbox<CommandSample>,
+}
+
+impl WarmUp {
+    pub fn open(bus: &Bus) -> Result<WarmUp, BusError> {
+        Ok(WarmUp {
+            pings: bus.warm_up_outbox()?,
+            answers: bus.warm_up_inbox()?,
+        })
+    }
+
+    /// Sends `ping` if a controller listens on the lane and there is time before
+    /// `deadline_ns`, and spins for its answer until just before the deadline. Returns whether
+    /// a ping went out and whether it was answered.
+    fn rehearse(&self, ping: &StateSample, deadline_ns: u64) -> Result<(bool, bool), BusError> {
+        if rt::now_ns() + WARM_UP_MIN_NS > deadline_ns || self.pings.subscriber_count() == 0 {
+            return Ok((false, false));
+        }
+        self.pings.send(ping)?;
+        let give_up = deadline_ns - WARM_UP_MARGIN_NS;
+        loop {
+            if let Some(c) = self.answers.take_latest()?
+                && c.header.state_seq == ping.header.seq
+                && c.header.run_id == ping.header.run_id
+            {
+                return Ok((true, true));
+            }
+            if rt::now_ns() >= give_up {
+                return Ok((true, false));
+            }
+            rt::spin_pause();
+        }
+    }
+}
+
 /// One run of the scenario from its initial state (see [`run`]).
 fn fly(
     config: &PlantConfig,
     states: &bus::Outbox<StateSample>,
     commands: &bus::Inbox<CommandSample>,
+    mut warm_up: Option<&WarmUp>,
     episode: EpisodeSample,
     stop: &AtomicBool,
 ) -> Result<PlantReport, PlantError> {
@@ -239,7 +317,30 @@ fn fly(
         let mut deadline = 0;
         if !config.lockstep {
             deadline = t0 + tick * period_ns;
-            let wake = sleeper.sleep_until_ns(deadline);
+            // A sleep cut short by a signal publishes at once, as before; the loop then stops.
+            let wake = match sleeper.wake_before_ns(deadline) {
+                Some(woke) if woke < deadline => {
+                    if let Some(w) = warm_up {
+                        let ping =
+                            sample(seq, tick, deadline, woke, flags, figures, &watchdog, &plant);
+                        match w.rehearse(&ping, deadline) {
+                            Ok((sent, answered)) => {
+                                report.warm_up_pings += u64::from(sent);
+                                report.warm_up_answers += u64::from(answered);
+                            }
+                            Err(e) => {
+                                rt::say!(
+                                    "plant: warning: warm-up ping failed, flying on without: {e}"
+                                );
+                                warm_up = None;
+                            }
+                        }
+                    }
+                    rt::spin_until_ns(deadline)
+                }
+                Some(woke) => woke,
+                None => rt::now_ns(),
+            };
             if wake >= deadline + period_ns {
                 let behind = ((wake - deadline) / period_ns).min(steps - tick);
                 // A plant that stalled got no command for these periods: to the vehicle that is

@@ -55,6 +55,10 @@ struct Cli {
     /// how late the plant's wake-ups are, up to this); 0 sleeps to the deadline itself.
     #[arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=1000))]
     wake_lead_us: u64,
+    /// Do not rehearse each period's round trip in the lead before its deadline (the warm-up
+    /// ping, docs/pipeline.md): the loop's path then starts each period cold.
+    #[arg(long)]
+    no_warm_up: bool,
     /// Check the arguments and the scenario, then exit without flying.
     #[arg(long)]
     check: bool,
@@ -86,7 +90,7 @@ fn main() -> ExitCode {
 /// The plant's last line: what it flew and how the loop kept time.
 fn summary(config: &PlantConfig, r: &node::PlantReport) -> String {
     format!(
-        "{}{} ticks, {} states published, {} deadline misses, {} missed ticks, {} stalls (longest {:.1} ms, flown by the watchdog), {} allocations in the loop, peak RSS {:.1} MB{}",
+        "{}{} ticks, {} states published, {} deadline misses, {} missed ticks, {} stalls (longest {:.1} ms, flown by the watchdog), {} warm-up pings answered of {}, {} allocations in the loop, peak RSS {:.1} MB{}",
         if config.serve {
             format!("{} episodes, ", r.episodes)
         } else {
@@ -98,6 +102,8 @@ fn summary(config: &PlantConfig, r: &node::PlantReport) -> String {
         r.missed_ticks,
         r.stalls,
         r.longest_stall_ns as f64 / 1e6,
+        r.warm_up_answers,
+        r.warm_up_pings,
         r.loop_allocations,
         rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
         if r.stopped_early {
@@ -147,6 +153,7 @@ fn configure(cli: &Cli) -> Result<PlantConfig, String> {
         lockstep_timeout_ns: 5_000_000_000,
         waiter: cli.wait.waiter(),
         wake_lead_ns: cli.wake_lead_us * 1000,
+        warm_up: !cli.no_warm_up,
         await_monitor: cli.await_monitor,
         ready_timeout: Duration::from_secs_f64(cli.ready_timeout),
     })
