@@ -75,6 +75,6 @@ fn main() -> ExitCode {
         configure(&cli),
         cli.check,
         |_| cli.rt.options(),
-        |config, stop| bridge::run(config, stop).map(|report| report.to_string()),
+        |config, stop| bridge::run(config, stop).map(|report| report.to_string().into()),
     )
 }

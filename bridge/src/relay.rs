@@ -497,6 +497,17 @@ pub fn run(config: &BridgeConfig, stop: &Arc<AtomicBool>) -> Result<BridgeReport
     config.link.validate()?;
     let spec = config.side.spec();
     let session = crate::link::open(&config.link)?;
+    // Zenoh retries an endpoint that does not answer without a word: name what it tries, so
+    // that a bridge that hears nothing says where it was looking.
+    for endpoint in &config.link.listen {
+        rt::say!("quadloop-bridge: listening on {endpoint}");
+    }
+    for endpoint in &config.link.connect {
+        rt::say!(
+            "quadloop-bridge: connecting to {endpoint} (tried again every {} ms until it answers)",
+            config.link.retry_ms
+        );
+    }
     let shared = Arc::new(Shared {
         sent: Counters::default(),
         published: Counters::default(),

@@ -549,9 +549,16 @@ fn first_failure(procs: &[Proc], ignored: Option<usize>) -> Option<Verdict> {
             ("monitor", Some(c)) => Corruption::from_exit_code(c).map_or(1, Corruption::exit_code),
             _ => 1,
         };
+        let stopped_mid_run = exit.code() == Some(i32::from(rt::EXIT_STOPPED_MID_RUN));
         Some(Verdict::Failed {
             code,
-            reason: format!("{} {}", p.name(), exit.describe()),
+            reason: if p.name() == "controller" && stopped_mid_run {
+                "the controller was stopped by a signal in the middle of the run it was flying \
+                 (its exit code 3)"
+                    .to_string()
+            } else {
+                format!("{} {}", p.name(), exit.describe())
+            },
         })
     })
 }

@@ -37,7 +37,9 @@ mod spin;
 pub use clock::{cpu_time_ns, now_ns, sleep_until_ns, wait_fd_readable, wait_readable};
 pub use counting_alloc::{CountingAllocator, allocations};
 pub use io_error::IoError;
-pub use loop_process::{enter_loop, loop_process_main, stop_on_signals};
+pub use loop_process::{
+    Closing, EXIT_STOPPED_MID_RUN, enter_loop, loop_process_main, stop_on_signals,
+};
 pub use process::{parent_death_signal, parent_pid, peak_rss_bytes, set_parent_death_signal};
 pub use sched::{
     LOOP_PRIORITY, MemoryLock, RtArgs, RtGuard, RtOptions, RtWarning, Scheduling,

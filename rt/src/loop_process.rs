@@ -17,17 +17,36 @@ pub fn enter_loop(
     (guard, stop)
 }
 
+/// The exit code of a loop process that a signal stopped in the middle of a run it was serving
+/// (the controller): however cleanly it left, it did not serve the run to its end. A launcher
+/// on another host than the plant takes its word for it.
+pub const EXIT_STOPPED_MID_RUN: u8 = 3;
+
+/// How a loop's run ended: its closing line, and the exit code (0 unless the run says it did
+/// not do what it was started for).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Closing {
+    pub line: String,
+    pub code: u8,
+}
+
+impl From<String> for Closing {
+    fn from(line: String) -> Closing {
+        Closing { line, code: 0 }
+    }
+}
+
 /// The `main` of a loop process once its command line is parsed. `config` is what the
 /// arguments' checks made of them: an error is a usage error (exit code 2). `check` (`--check`)
 /// ends the process there, with success. Otherwise [`enter_loop`] with the options `options`
-/// picks for the configuration, then `run` the loop: its summary line, or its error (exit code
-/// 1), goes to stderr as `name: ...`, with the settings still held.
+/// picks for the configuration, then `run` the loop: its closing line (with its exit code), or
+/// its error (exit code 1), goes to stderr as `name: ...`, with the settings still held.
 pub fn loop_process_main<C, E: std::fmt::Display>(
     name: &str,
     config: Result<C, impl std::fmt::Display>,
     check: bool,
     options: impl FnOnce(&C) -> RtOptions,
-    run: impl FnOnce(&C, &std::sync::Arc<std::sync::atomic::AtomicBool>) -> Result<String, E>,
+    run: impl FnOnce(&C, &std::sync::Arc<std::sync::atomic::AtomicBool>) -> Result<Closing, E>,
 ) -> std::process::ExitCode {
     use std::process::ExitCode;
     let config = match config {
@@ -42,9 +61,9 @@ pub fn loop_process_main<C, E: std::fmt::Display>(
     }
     let (_guard, stop) = enter_loop(name, &options(&config));
     match run(&config, &stop) {
-        Ok(summary) => {
-            crate::say!("{name}: {summary}");
-            ExitCode::SUCCESS
+        Ok(closing) => {
+            crate::say!("{name}: {}", closing.line);
+            ExitCode::from(closing.code)
         }
         Err(e) => {
             crate::say!("{name}: {e}");

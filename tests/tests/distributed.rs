@@ -1291,8 +1291,8 @@ fn sigterm_mid_flight(
     (f, a, b, said_b)
 }
 
-/// A controller stopped from outside mid-flight exits 0 (its closing line says it was stopped),
-/// but the flight it served was cut short: the controller's side exits 1 and says why, and the
+/// A controller stopped from outside mid-flight says so (its closing line, its exit code 3),
+/// whenever in the flight the signal comes: the controller's side exits 1 and says why, and the
 /// plant's side flies its failsafe to the end and exits with the monitor's verdict, not 0.
 #[test]
 fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
@@ -1305,10 +1305,13 @@ fn the_controllers_side_fails_when_its_controller_is_stopped_mid_flight() {
         &[controller.to_str().unwrap(), hosts.domain(Host::B)],
     );
     let log = log_of(&f.out_b, "controller.log");
-    assert!(log.contains("stopped by signal"), "ended cleanly: {log}");
+    assert!(
+        log.contains("stopped by signal in the middle of a run"),
+        "ended cleanly: {log}"
+    );
     assert_eq!(b.code(), Some(1), "controller's side: {said_b}");
     assert!(
-        said_b.contains("the controller exited with code 0 before the plant's END_OF_RUN"),
+        said_b.contains("the controller was stopped by a signal in the middle of the run"),
         "{said_b}"
     );
     assert!(!a.success(), "plant's side: {}", f.said_a());

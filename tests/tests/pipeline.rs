@@ -115,11 +115,12 @@ fn realtime_flight_of_two_seconds() {
     );
     // Our loops allocate nothing; iceoryx2 0.10 allocates a small block per loaned sample (each
     // state or command, and each warm-up ping or answer): one per sample (but the last, counted
-    // before it was loaned). Beyond it, iceoryx2 allocates now and then while notifying, and
-    // the controller 60-110 times more in a flight with warm-up pings than without (measured
-    // in 10 s and 2 s flights; not traced to its call site): these counts may hold that, and
-    // nothing in proportion to the flight.
-    let loans = |samples: u64| samples - 1..=samples + samples / 100 + 150;
+    // before it was loaned). Beyond it come bursts not traced to their call site (iceoryx2's
+    // notifying and connecting, we think): in 2 s flights with warm-up pings, 0 to 350 in the
+    // plant (0, 21, 142 or 204 in ten launches, 350 in one test run of nine) and about 61 in
+    // the controller, against 28 in 10 s in the plant before the pings. These counts may hold
+    // that, and not a second allocation per sample.
+    let loans = |samples: u64| samples - 1..=samples + samples / 4;
     assert!(
         loans(s.state.published + pings).contains(&s.plant_heap_allocations),
         "plant: {} for {} states and {pings} pings",

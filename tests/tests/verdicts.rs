@@ -467,6 +467,30 @@ fn a_flight_that_leaves_the_envelope_exits_non_zero_naming_it() {
 }
 
 #[test]
+fn a_controller_stopped_mid_flight_says_so_and_the_launch_names_it() {
+    // SIGTERM to the controller: it leaves the bus cleanly, but in the middle of the plant's
+    // run, and its exit code (3) says so; the launch fails naming it rather than flying on.
+    let domain = unique_domain("ctlstopped");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    launch_until(&mut p, &domain, &out, &["--duration", "10"], 1.0);
+    signal(pid_of("controller", &domain), Signal::TERM);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the controller was stopped by a signal in the middle of the run"),
+        "{}",
+        stderr(&o)
+    );
+    let log = std::fs::read_to_string(out.join("controller.log")).unwrap();
+    assert!(
+        log.contains("(stopped by signal in the middle of a run)"),
+        "{log}"
+    );
+}
+
+#[test]
 fn a_flight_cut_short_from_outside_the_launch_is_incomplete() {
     // SIGTERM to the plant (as a user's `kill` would send): it ends its run early and says so
     // in its END_OF_RUN; the monitor, and so the launch, call the flight incomplete.

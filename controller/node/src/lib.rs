@@ -34,6 +34,9 @@ pub struct ControllerReport {
     pub loop_allocations: u64,
     /// The plant's warm-up pings answered (see `plant_node::WarmUp`).
     pub warm_up_answers: u64,
+    /// A stop signal came while a run was being flown (after its first state, before its
+    /// END_OF_RUN): the plant flew on without this controller.
+    pub stopped_mid_run: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -168,6 +171,8 @@ pub fn run(
     // Lockstep has no lead to rehearse in, and polling a second inbox at every turn of its
     // spin made a lockstep episode take 6x longer.
     let mut lockstep = false;
+    // Between a run's first state and its END_OF_RUN.
+    let mut in_run = false;
     let trajectory = Trajectory::new(config.scenario.reference);
     let dt = config.scenario.dt_s;
     let period_ns = (dt * 1e9).round() as u64;
@@ -261,12 +266,14 @@ pub fn run(
             if state.header.flags & state_flags::SERVING != 0 {
                 last = Some((state.header.run_id, state.header.tick));
                 stale.pause();
+                in_run = false;
                 continue;
             }
             report.ended = true;
             break;
         }
         let h = &state.header;
+        in_run = true;
         let mut flags = 0;
         // Gains sent while flying are swapped in at this period boundary.
         if let Some(sample) = gains_topic.take_latest()? {
@@ -351,6 +358,7 @@ pub fn run(
     if report.commands > 0 {
         report.loop_allocations = rt::allocations() - allocations_at_first;
     }
+    report.stopped_mid_run = in_run && !report.ended;
     if report.ended {
         // Off the topics it no longer reads: who is still subscribed says who still flies.
         drop((states, gains_topic));

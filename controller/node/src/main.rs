@@ -13,6 +13,10 @@ use scenario::Scenario;
 static ALLOCATOR: rt::CountingAllocator = rt::CountingAllocator;
 
 /// Answers every plant state on the bus with a command (U1..U4).
+///
+/// Exit code: 0 when the plant's run ended (END_OF_RUN) or the controller was stopped between
+/// runs, 3 when a signal stopped it in the middle of a run it was flying, 2 for bad input, 1 for
+/// an error.
 #[derive(Parser)]
 #[command(name = "controller", version)]
 struct Cli {
@@ -60,16 +64,27 @@ fn main() -> ExitCode {
         cli.check,
         |_| cli.rt.options(),
         |config, stop| {
-            node::run(config, stop).map(|r| {
-                format!(
+            node::run(config, stop).map(|r| rt::Closing {
+                code: if r.stopped_mid_run {
+                    rt::EXIT_STOPPED_MID_RUN
+                } else {
+                    0
+                },
+                line: format!(
                     "{} commands over {} run(s), {} warm-up pings answered, {} allocations in the loop, peak RSS {:.1} MB{}",
                     r.commands,
                     r.runs,
                     r.warm_up_answers,
                     r.loop_allocations,
                     rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
-                    if r.ended { "" } else { " (stopped by signal)" }
-                )
+                    if r.stopped_mid_run {
+                        " (stopped by signal in the middle of a run)"
+                    } else if r.ended {
+                        ""
+                    } else {
+                        " (stopped by signal)"
+                    }
+                ),
             })
         },
     )

@@ -191,13 +191,23 @@ const WARM_UP_MARGIN_NS: u64 = 2_000;
 pub struct WarmUp {
     pings: bus::Outbox<StateSample>,
     answers: bus::Inbox<CommandSample>,
+    /// Periods since the last answered ping, once [`WARM_UP_PATIENCE`] pings in a row went
+    /// unanswered: a controller that blocks through the lead (`--wait event`, or `spin` past
+    /// its cap under SCHED_FIFO) never answers, and a ping costs a loan.
+    unanswered: std::cell::Cell<u32>,
 }
+
+/// Unanswered pings in a row after which the plant pings only every [`WARM_UP_RETRY_EVERY`]
+/// periods, to notice a controller that answers again.
+const WARM_UP_PATIENCE: u32 = 16;
+const WARM_UP_RETRY_EVERY: u32 = 256;
 
 impl WarmUp {
     pub fn open(bus: &Bus) -> Result<WarmUp, BusError> {
         Ok(WarmUp {
             pings: bus.warm_up_outbox()?,
             answers: bus.warm_up_inbox()?,
+            unanswered: std::cell::Cell::new(0),
         })
     }
 
@@ -205,7 +215,16 @@ impl WarmUp {
     /// `deadline_ns`, and spins for its answer until just before the deadline. Returns whether
     /// a ping went out and whether it was answered.
     fn rehearse(&self, ping: &StateSample, deadline_ns: u64) -> Result<(bool, bool), BusError> {
-        if rt::now_ns() + WARM_UP_MIN_NS > deadline_ns || self.pings.subscriber_count() == 0 {
+        let unanswered = self.unanswered.get();
+        let resting = unanswered >= WARM_UP_PATIENCE
+            && !(unanswered - WARM_UP_PATIENCE).is_multiple_of(WARM_UP_RETRY_EVERY);
+        if resting
+            || rt::now_ns() + WARM_UP_MIN_NS > deadline_ns
+            || self.pings.subscriber_count() == 0
+        {
+            if resting {
+                self.unanswered.set(unanswered.saturating_add(1));
+            }
             return Ok((false, false));
         }
         self.pings.send(ping)?;
@@ -215,9 +234,11 @@ impl WarmUp {
                 && c.header.state_seq == ping.header.seq
                 && c.header.run_id == ping.header.run_id
             {
+                self.unanswered.set(0);
                 return Ok((true, true));
             }
             if rt::now_ns() >= give_up {
+                self.unanswered.set(unanswered.saturating_add(1));
                 return Ok((true, false));
             }
             rt::spin_pause();

@@ -83,7 +83,7 @@ fn main() -> ExitCode {
             }
             options
         },
-        |config, stop| node::run(config, stop).map(|r| summary(config, &r)),
+        |config, stop| node::run(config, stop).map(|r| summary(config, &r).into()),
     )
 }
 
