@@ -114,21 +114,23 @@ fn realtime_flight_of_two_seconds() {
         s.ticks
     );
     // Our loops allocate nothing; iceoryx2 0.10 allocates a small block per loaned sample (each
-    // state or command, and each warm-up ping or answer): one per sample (but the last, counted
-    // before it was loaned). Beyond it come bursts not traced to their call site (iceoryx2's
-    // notifying and connecting, we think): in 2 s flights with warm-up pings, 0 to 350 in the
-    // plant (0, 21, 142 or 204 in ten launches, 350 in one test run of nine) and about 61 in
-    // the controller, against 28 in 10 s in the plant before the pings. These counts may hold
-    // that, and not a second allocation per sample.
-    let loans = |samples: u64| samples - 1..=samples + samples / 4;
+    // state or command, and each warm-up ping or answer): one per sample, but for those loaned
+    // outside the counts (the plant's END_OF_RUN, counted before its loan; the controller's
+    // first command, before its count starts, and its last, counted before its loan). Beyond
+    // it come bursts not traced to their call site (iceoryx2's notifying and connecting, we
+    // think): in 2 s flights with warm-up pings, 0 to 350 in the plant (0, 21, 142 or 204 in
+    // ten launches, 350 in one test run of nine) and 0 to 61 in the controller, against 28 in
+    // 10 s in the plant before the pings. These counts may hold that, and not a second
+    // allocation per sample.
+    let loans = |counted: u64| counted..=counted + counted / 4;
     assert!(
-        loans(s.state.published + pings).contains(&s.plant_heap_allocations),
+        loans(s.state.published - 1 + pings).contains(&s.plant_heap_allocations),
         "plant: {} for {} states and {pings} pings",
         s.plant_heap_allocations,
         s.state.published
     );
     assert!(
-        loans(s.command.published + answered).contains(&s.controller_heap_allocations),
+        loans(s.command.published - 2 + answered).contains(&s.controller_heap_allocations),
         "controller: {} for {} commands and {answered} answers",
         s.controller_heap_allocations,
         s.command.published

@@ -168,8 +168,9 @@ pub fn run(
     // that rehearsing touches what the period's update will and changes nothing of it.
     let mut rehearsal = controller.clone();
     let mut rehearsed_tick = None;
-    // Lockstep has no lead to rehearse in, and polling a second inbox at every turn of its
-    // spin made a lockstep episode take 6x longer.
+    // Lockstep has no lead to rehearse in, and a second inbox polled at every turn of its spin
+    // is a cost on each of its round trips (a bench run with it: 145.7 ms for the 10 s
+    // episode, against 23.4 ms in the run before the ping).
     let mut lockstep = false;
     // Between a run's first state and its END_OF_RUN.
     let mut in_run = false;
