@@ -9,6 +9,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::{EventCreateError, EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{
@@ -388,6 +389,15 @@ impl<T: Payload> Outbox<T> {
         Ok(reached)
     }
 
+    /// Brings the publisher's connections up to date without sending: a publisher updates them
+    /// only when it sends, so on a lane that sends rarely the connection to a reader that died
+    /// (a shared-memory file) would outlive the reader until the next send.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| self.error("updating its connections", e))
+    }
+
     pub fn subscriber_count(&self) -> usize {
         self.service.dynamic_config().number_of_subscribers()
     }
@@ -422,6 +432,19 @@ impl<T: Payload> Inbox<T> {
                 e,
             )),
         }
+    }
+
+    /// [`Outbox::update_connections`] for the reading end, which updates them only when it
+    /// takes: for an inbox that is read rarely, whose connection to a publisher that died would
+    /// otherwise outlive it.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.subscriber.update_connections().map_err(|e| {
+            port_error(
+                &format!("{}", self.service.name()),
+                "updating its connections",
+                e,
+            )
+        })
     }
 
     /// The newest sample, discarding older ones not yet taken.

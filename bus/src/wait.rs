@@ -123,20 +123,21 @@ impl Waiter {
         deadline_ns: u64,
         accept: impl FnMut(&T) -> bool,
     ) -> Result<Option<T>, BusError> {
-        self.wait_serving(inbox, deadline_ns, accept, || Ok(()))
+        self.wait_serving(inbox, deadline_ns, accept, || {})
     }
 
     /// [`Waiter::wait`] that also calls `serve` at every turn in which `inbox` held nothing
     /// accepted, before it spins, sleeps or blocks again: how a reader answers a second, polled
     /// inbox (the controller's warm-up pings) while it waits for the first. `serve` must be
-    /// short: it runs inside the spin.
+    /// short: it runs inside the spin; what fails in it is its own to keep, since a failing
+    /// second inbox is no reason to stop waiting for the first.
     #[inline]
     pub fn wait_serving<T: Payload>(
         &mut self,
         inbox: &Inbox<T>,
         deadline_ns: u64,
         mut accept: impl FnMut(&T) -> bool,
-        mut serve: impl FnMut() -> Result<(), BusError>,
+        mut serve: impl FnMut(),
     ) -> Result<Option<T>, BusError> {
         let anchor = self.expected_ns.unwrap_or_else(rt::now_ns);
         let (mut spin_from, mut spin_until) = (
@@ -155,7 +156,7 @@ impl Waiter {
             if found.is_some() {
                 return Ok(found);
             }
-            serve()?;
+            serve();
             let now = rt::now_ns();
             if now >= deadline_ns {
                 return Ok(None);

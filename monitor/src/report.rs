@@ -101,10 +101,10 @@ pub fn summary_table(s: &Summary) -> String {
     out.push_str(&table.text());
     let _ = writeln!(
         out,
-        "deadline misses {} ({:.3} %), missed ticks {}, samples published {} received {} lost {}",
+        "deadline misses {}, missed ticks {} ({:.3} % of periods late), samples published {} received {} lost {}",
         s.deadline_misses,
-        100.0 * s.deadline_miss_rate,
         s.missed_ticks,
+        100.0 * s.deadline_miss_rate,
         s.published,
         s.received,
         s.lost

@@ -24,6 +24,22 @@ fn assert_nothing_left(domain: &str) {
     );
 }
 
+/// The number a process's closing line gives just before `what` ("12 deadline misses").
+fn count_before(log: &str, what: &str) -> u64 {
+    log.split_once(what)
+        .and_then(|(head, _)| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count before `{what}` in {log}"))
+}
+
+/// The number a process's closing line gives just after `what` ("answered of 998,").
+fn count_after(log: &str, what: &str) -> u64 {
+    log.split_once(what)
+        .and_then(|(_, tail)| tail.split([',', ' ', '\n']).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count after `{what}` in {log}"))
+}
+
 #[test]
 fn realtime_flight_of_two_seconds() {
     let domain = unique_domain("realtime");
@@ -58,13 +74,7 @@ fn realtime_flight_of_two_seconds() {
     // the plant's own closing line's, the rate is theirs over the ticks flown, and the loop
     // closed at all (most periods answered on any machine).
     let plant_log = std::fs::read_to_string(out.join("plant.log")).unwrap();
-    let said = |what: &str| -> u64 {
-        plant_log
-            .split_once(what)
-            .and_then(|(head, _)| head.rsplit(' ').next())
-            .and_then(|n| n.parse().ok())
-            .unwrap_or_else(|| panic!("no `{what}` in {plant_log}"))
-    };
+    let said = |what: &str| count_before(&plant_log, what);
     assert_eq!(
         (s.deadline_misses, s.missed_ticks),
         (said(" deadline misses"), said(" missed ticks")),
@@ -94,17 +104,9 @@ fn realtime_flight_of_two_seconds() {
     // Each side counts its own: the plant counts the answers it received in time, which the
     // controller must have sent, and the controller answers each ping once.
     let controller_log = std::fs::read_to_string(out.join("controller.log")).unwrap();
-    let pings: u64 = plant_log
-        .split_once(" warm-up pings answered of ")
-        .and_then(|(_, tail)| tail.split(',').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no warm-up pings in {plant_log}"));
+    let pings = count_after(&plant_log, " warm-up pings answered of ");
     let answered_in_time = said(" warm-up pings answered");
-    let answered: u64 = controller_log
-        .split_once(" warm-up pings answered")
-        .and_then(|(head, _)| head.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no warm-up pings in {controller_log}"));
+    let answered = count_before(&controller_log, " warm-up pings answered");
     assert!(
         answered_in_time > 0
             && answered_in_time <= answered

@@ -198,20 +198,20 @@ pub fn run(
         // A ping of this run's next period, answered once and only while its state is not
         // about to land: a stale, foreign, repeated or late one costs a take and nothing more.
         let mut lane_failed = None;
-        let answer_ping = || -> Result<(), BusError> {
+        let answer_ping = || {
             let Some((pings, answers)) = warm_up.as_ref().filter(|_| !lockstep) else {
-                return Ok(());
+                return;
             };
             let ping = match pings.take_latest() {
                 Ok(Some(ping)) => ping,
-                Ok(None) => return Ok(()),
+                Ok(None) => return,
                 Err(e) => {
                     lane_failed = Some(e);
-                    return Ok(());
+                    return;
                 }
             };
             let Some((run, tick)) = last else {
-                return Ok(());
+                return;
             };
             let p = &ping.header;
             if p.run_id != run
@@ -221,7 +221,7 @@ pub fn run(
                 || ping.is_end_of_run()
                 || !ping.is_finite()
             {
-                return Ok(());
+                return;
             }
             rehearsed_tick = Some(p.tick);
             rehearsal.clone_from(&controller);
@@ -233,7 +233,6 @@ pub fn run(
                 Ok(_) => report.warm_up_answers += 1,
                 Err(e) => lane_failed = Some(e),
             }
-            Ok(())
         };
         let taken =
             waiter.wait_serving(&states, rt::now_ns() + IDLE_CHECK_NS, newer, answer_ping)?;
@@ -349,6 +348,15 @@ pub fn run(
             allocations_at_first = rt::allocations();
         }
         waiter.tidy(&states)?;
+        // The answers' publisher updates its connections only when it answers, which a plant
+        // that pings rarely (under load, or resting) makes seldom: a plant that died would leave
+        // its connection file behind for as long (see `plant_node::WarmUp`).
+        if let Some((_, answers)) = &warm_up
+            && let Err(e) = answers.update_connections()
+        {
+            rt::say!("controller: warning: warm-up lane failed, answering no more pings: {e}");
+            warm_up = None;
+        }
         // In real time the next state is due one period after this one's deadline, as late as
         // the plant usually is; in lockstep it follows the command at once.
         lockstep = h.flags & state_flags::LOCKSTEP != 0;

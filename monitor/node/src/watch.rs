@@ -445,15 +445,15 @@ impl Watch {
         let us = |ns: u64| ns as f64 / 1000.0;
         let (s, c) = (self.states.counts(), self.commands.counts());
         rt::say!(
-            "monitor: t {:6.2} s | rtt p50 {:.1} p99 {:.1} max {:.1} µs | jitter p99 {:.1} µs | misses {} ({:.2} %) | missed ticks {} | lost {}/{} | |e| {:.3} m",
+            "monitor: t {:6.2} s | rtt p50 {:.1} p99 {:.1} max {:.1} µs | jitter p99 {:.1} µs | misses {} | missed ticks {} | late {:.2} % | lost {}/{} | |e| {:.3} m",
             self.last_state.map_or(0.0, |s| s.header.sim_time_s),
             us(h.latency.value_at_quantile(0.5)),
             us(h.latency.value_at_quantile(0.99)),
             us(h.latency.percentiles().max),
             us(h.period_jitter.value_at_quantile(0.99)),
             misses,
-            100.0 * self.miss_rate(),
             missed,
+            100.0 * self.miss_rate(),
             s.lost,
             c.lost,
             self.tracker.last_error.map_or(0.0, |e| e.position_m.norm()),

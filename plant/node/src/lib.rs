@@ -102,7 +102,7 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
     let commands = bus.inbox::<CommandSample>(Depth::Latest)?;
     // An optional rehearsal: a lane it cannot open (taken by another process, opened with
     // other settings) costs the warm-up, not the flight.
-    let warm_up = if config.warm_up && !config.lockstep {
+    let mut warm_up = if config.warm_up && !config.lockstep {
         WarmUp::open(&bus)
             .inspect_err(|e| rt::say!("plant: warning: no warm-up ping: {e}"))
             .ok()
@@ -121,7 +121,7 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
             config,
             &states,
             &commands,
-            warm_up.as_ref(),
+            warm_up.as_mut(),
             EpisodeSample::default(),
             stop,
         )?;
@@ -194,7 +194,18 @@ pub struct WarmUp {
     /// Periods since the last answered ping, once [`WARM_UP_PATIENCE`] pings in a row went
     /// unanswered: a controller that blocks through the lead (`--wait event`, or `spin` past
     /// its cap under SCHED_FIFO) never answers, and a ping costs a loan.
-    unanswered: std::cell::Cell<u32>,
+    unanswered: u32,
+}
+
+/// What one period's [`WarmUp::rehearse`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rehearsal {
+    /// No ping: too little time before the deadline, no controller on the lane, or resting
+    /// after unanswered pings.
+    Skipped,
+    /// A ping went out and no answer came before the deadline's margin.
+    Unanswered,
+    Answered,
 }
 
 /// Unanswered pings in a row after which the plant pings only every [`WARM_UP_RETRY_EVERY`]
@@ -207,39 +218,50 @@ impl WarmUp {
         Ok(WarmUp {
             pings: bus.warm_up_outbox()?,
             answers: bus.warm_up_inbox()?,
-            unanswered: std::cell::Cell::new(0),
+            unanswered: 0,
         })
     }
 
-    /// Sends `ping` if a controller listens on the lane and there is time before
-    /// `deadline_ns`, and spins for its answer until just before the deadline. Returns whether
-    /// a ping went out and whether it was answered.
-    fn rehearse(&self, ping: &StateSample, deadline_ns: u64) -> Result<(bool, bool), BusError> {
-        let unanswered = self.unanswered.get();
-        let resting = unanswered >= WARM_UP_PATIENCE
-            && !(unanswered - WARM_UP_PATIENCE).is_multiple_of(WARM_UP_RETRY_EVERY);
-        if resting
-            || rt::now_ns() + WARM_UP_MIN_NS > deadline_ns
-            || self.pings.subscriber_count() == 0
-        {
-            if resting {
-                self.unanswered.set(unanswered.saturating_add(1));
-            }
-            return Ok((false, false));
+    /// Releases what a controller that died left on the lanes. The lanes' ports update their
+    /// connections only when they send or take, and a plant resting after unanswered pings, or
+    /// whose lead is too short for a ping (most periods under load), rarely does: each killed
+    /// controller left two connection files behind for seconds (the fault tests' "shared memory
+    /// does not grow" check, beside `stress-ng`). After the period's work, off the latency path.
+    fn tidy(&self) -> Result<(), BusError> {
+        self.pings.update_connections()?;
+        self.answers.update_connections()
+    }
+
+    /// Sends the ping `ping()` builds if a controller listens on the lane and there is time
+    /// before `deadline_ns`, and spins for its answer until just before the deadline.
+    fn rehearse(
+        &mut self,
+        deadline_ns: u64,
+        ping: impl FnOnce() -> StateSample,
+    ) -> Result<Rehearsal, BusError> {
+        let resting = self.unanswered >= WARM_UP_PATIENCE
+            && !(self.unanswered - WARM_UP_PATIENCE).is_multiple_of(WARM_UP_RETRY_EVERY);
+        if resting {
+            self.unanswered = self.unanswered.saturating_add(1);
+            return Ok(Rehearsal::Skipped);
         }
-        self.pings.send(ping)?;
+        if rt::now_ns() + WARM_UP_MIN_NS > deadline_ns || self.pings.subscriber_count() == 0 {
+            return Ok(Rehearsal::Skipped);
+        }
+        let ping = ping();
+        self.pings.send(&ping)?;
         let give_up = deadline_ns - WARM_UP_MARGIN_NS;
         loop {
             if let Some(c) = self.answers.take_latest()?
                 && c.header.state_seq == ping.header.seq
                 && c.header.run_id == ping.header.run_id
             {
-                self.unanswered.set(0);
-                return Ok((true, true));
+                self.unanswered = 0;
+                return Ok(Rehearsal::Answered);
             }
             if rt::now_ns() >= give_up {
-                self.unanswered.set(unanswered.saturating_add(1));
-                return Ok((true, false));
+                self.unanswered = self.unanswered.saturating_add(1);
+                return Ok(Rehearsal::Unanswered);
             }
             rt::spin_pause();
         }
@@ -251,7 +273,7 @@ fn fly(
     config: &PlantConfig,
     states: &bus::Outbox<StateSample>,
     commands: &bus::Inbox<CommandSample>,
-    mut warm_up: Option<&WarmUp>,
+    mut warm_up: Option<&mut WarmUp>,
     episode: EpisodeSample,
     stop: &AtomicBool,
 ) -> Result<PlantReport, PlantError> {
@@ -341,13 +363,13 @@ fn fly(
             // A sleep cut short by a signal publishes at once, as before; the loop then stops.
             let wake = match sleeper.wake_before_ns(deadline) {
                 Some(woke) if woke < deadline => {
-                    if let Some(w) = warm_up {
+                    if let Some(w) = warm_up.as_deref_mut() {
                         let ping =
-                            sample(seq, tick, deadline, woke, flags, figures, &watchdog, &plant);
-                        match w.rehearse(&ping, deadline) {
-                            Ok((sent, answered)) => {
-                                report.warm_up_pings += u64::from(sent);
-                                report.warm_up_answers += u64::from(answered);
+                            || sample(seq, tick, deadline, woke, flags, figures, &watchdog, &plant);
+                        match w.rehearse(deadline, ping) {
+                            Ok(done) => {
+                                report.warm_up_pings += u64::from(done != Rehearsal::Skipped);
+                                report.warm_up_answers += u64::from(done == Rehearsal::Answered);
                             }
                             Err(e) => {
                                 rt::say!(
@@ -456,6 +478,12 @@ fn fly(
         plant.step(tick as f64 * dt, dt, &held);
         figures.step_ns = rt::now_ns() - step_start;
         waiter.tidy(commands)?;
+        if let Some(w) = warm_up.as_deref()
+            && let Err(e) = w.tidy()
+        {
+            rt::say!("plant: warning: warm-up lane failed, flying on without: {e}");
+            warm_up = None;
+        }
         seq += 1;
         tick += 1;
     }
@@ -517,8 +545,8 @@ fn await_peers(
         let missing = if publishers < 1 || state_readers < readers || command_readers < readers {
             Some((
                 format!(
-                    "{publishers} command publisher(s), {state_readers} of {readers} state and \
-                     {command_readers} of {readers} command subscribers"
+                    "{publishers} command publisher(s) (1 needed), {state_readers} state and \
+                     {command_readers} command subscriber(s) ({readers} each needed)"
                 ),
                 if config.await_monitor {
                     "controller or monitor"
