@@ -72,7 +72,8 @@ struct LaunchArgs {
     /// Do not rehearse each period's round trip before its deadline (the plant's warm-up ping).
     #[arg(long)]
     no_warm_up: bool,
-    /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
+    /// A share of late periods (deadline misses and missed ticks, over the ticks flown) above this
+    /// (0.01 is 1 %) makes the flight corrupted (exit code 8).
     #[arg(long, allow_negative_numbers = true)]
     max_miss_rate: Option<f64>,
     /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both

@@ -107,7 +107,7 @@ impl Judge {
         if let Some(max) = self.max_miss_rate.filter(|&max| rate > max) {
             self.flag(Corruption::MissRate, || {
                 format!(
-                    "deadline miss rate {:.3} % > --max-miss-rate {:.3} %",
+                    "late periods (deadline misses and missed ticks) {:.3} % > --max-miss-rate {:.3} %",
                     100.0 * rate,
                     100.0 * max
                 )

@@ -37,7 +37,7 @@ pub struct MonitorConfig {
     pub status_every: Option<Duration>,
     /// Faults are injected (the chaos runner): failsafes and restarts do not corrupt the flight.
     pub expect_faults: bool,
-    /// A deadline miss rate above this corrupts the flight.
+    /// A share of late periods (deadline misses and missed ticks) above this corrupts the flight.
     pub max_miss_rate: Option<f64>,
     /// `flight.mcap`, `samples.csv`, or both.
     pub record: Record,

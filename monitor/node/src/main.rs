@@ -27,7 +27,8 @@ struct Cli {
     /// not make the flight corrupted.
     #[arg(long)]
     expect_faults: bool,
-    /// A deadline miss rate above this (0.01 is 1 %) makes the flight corrupted (exit code 8).
+    /// A share of late periods (deadline misses and missed ticks, over the ticks flown) above this
+    /// (0.01 is 1 %) makes the flight corrupted (exit code 8).
     #[arg(long)]
     max_miss_rate: Option<f64>,
     /// Flight log: mcap (flight.mcap, for Foxglove and PlotJuggler), csv (samples.csv), or both.

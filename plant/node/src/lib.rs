@@ -544,9 +544,13 @@ fn await_peers(
         );
         let missing = if publishers < 1 || state_readers < readers || command_readers < readers {
             Some((
+                // The plant's own command inbox is one of the command subscribers: not counted.
                 format!(
-                    "{publishers} command publisher(s) (1 needed), {state_readers} state and \
-                     {command_readers} command subscriber(s) ({readers} each needed)"
+                    "{publishers} command publisher(s) (1 needed), {state_readers} state \
+                     subscriber(s) ({readers} needed) and {} other command subscriber(s) ({} \
+                     needed)",
+                    command_readers.saturating_sub(1),
+                    readers - 1
                 ),
                 if config.await_monitor {
                     "controller or monitor"
