@@ -415,22 +415,37 @@ impl<T: Payload> Outbox<T> {
     where
         E: std::error::Error + Send + Sync + 'static,
     {
-        port_error(&format!("{}", self.service.name()), action, e)
+        service_error(&self.service, action, e)
     }
 }
 
+/// A port's failure, named by its service (off the hot path: the name is formatted only then).
+fn service_error<T: Payload, E>(
+    service: &publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    action: &'static str,
+    e: E,
+) -> BusError
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    port_error(&format!("{}", service.name()), action, e)
+}
+
 impl<T: Payload> Inbox<T> {
+    fn error<E>(&self, action: &'static str, e: E) -> BusError
+    where
+        E: std::error::Error + Send + Sync + 'static,
+    {
+        service_error(&self.service, action, e)
+    }
+
     /// The oldest sample not yet taken.
     #[inline]
     pub fn take(&self) -> Result<Option<T>, BusError> {
         match self.subscriber.receive() {
             Ok(Some(sample)) => Ok(Some(*sample)),
             Ok(None) => Ok(None),
-            Err(e) => Err(port_error(
-                &format!("{}", self.service.name()),
-                "receiving",
-                e,
-            )),
+            Err(e) => Err(self.error("receiving", e)),
         }
     }
 
@@ -438,13 +453,9 @@ impl<T: Payload> Inbox<T> {
     /// takes: for an inbox that is read rarely, whose connection to a publisher that died would
     /// otherwise outlive it.
     pub fn update_connections(&self) -> Result<(), BusError> {
-        self.subscriber.update_connections().map_err(|e| {
-            port_error(
-                &format!("{}", self.service.name()),
-                "updating its connections",
-                e,
-            )
-        })
+        self.subscriber
+            .update_connections()
+            .map_err(|e| self.error("updating its connections", e))
     }
 
     /// The newest sample, discarding older ones not yet taken.
@@ -465,13 +476,8 @@ impl<T: Payload> Inbox<T> {
             rt::sleep_until_ns(deadline_ns);
             return Ok(false);
         };
-        let ready = rt::wait_readable(*fd, deadline_ns).map_err(|e| {
-            port_error(
-                &format!("{}", self.service.name()),
-                "waiting for the event",
-                e,
-            )
-        })?;
+        let ready = rt::wait_readable(*fd, deadline_ns)
+            .map_err(|e| self.error("waiting for the event", e))?;
         if ready {
             self.drain_events()?;
         }
@@ -488,7 +494,7 @@ impl<T: Payload> Inbox<T> {
         let mut dead = false;
         listener
             .try_wait(|e| dead |= e.id.as_value() == event_id::NOTIFIER_DEAD)
-            .map_err(|e| port_error(&format!("{}", self.service.name()), "draining events", e))?;
+            .map_err(|e| self.error("draining events", e))?;
         Ok(dead)
     }
 

@@ -237,8 +237,7 @@ pub fn run(
         let taken =
             waiter.wait_serving(&states, rt::now_ns() + IDLE_CHECK_NS, newer, answer_ping)?;
         if let Some(e) = lane_failed {
-            rt::say!("controller: warning: warm-up lane failed, answering no more pings: {e}");
-            warm_up = None;
+            close_lanes(&mut warm_up, &e);
         }
         let Some(state) = taken else {
             // Nothing new: no command is computed on old data. Say so once per outage.
@@ -354,8 +353,7 @@ pub fn run(
         if let Some((_, answers)) = &warm_up
             && let Err(e) = answers.update_connections()
         {
-            rt::say!("controller: warning: warm-up lane failed, answering no more pings: {e}");
-            warm_up = None;
+            close_lanes(&mut warm_up, &e);
         }
         // In real time the next state is due one period after this one's deadline, as late as
         // the plant usually is; in lockstep it follows the command at once.
@@ -378,6 +376,13 @@ pub fn run(
         }
     }
     Ok(report)
+}
+
+/// A warm-up lane failed: said once, and the controller answers no more pings (the flight
+/// does not need them).
+fn close_lanes<L>(lanes: &mut Option<L>, e: &BusError) {
+    rt::say!("controller: warning: warm-up lane failed, answering no more pings: {e}");
+    *lanes = None;
 }
 
 /// One update of `controller` on `state`, `dt_s` after the last: the command's body and its

@@ -268,6 +268,12 @@ impl WarmUp {
     }
 }
 
+/// A warm-up lane failed: said once, and the plant flies on without pinging.
+fn close_lanes(warm_up: &mut Option<&mut WarmUp>, e: &BusError) {
+    rt::say!("plant: warning: warm-up lane failed, flying on without: {e}");
+    *warm_up = None;
+}
+
 /// One run of the scenario from its initial state (see [`run`]).
 fn fly(
     config: &PlantConfig,
@@ -371,12 +377,7 @@ fn fly(
                                 report.warm_up_pings += u64::from(done != Rehearsal::Skipped);
                                 report.warm_up_answers += u64::from(done == Rehearsal::Answered);
                             }
-                            Err(e) => {
-                                rt::say!(
-                                    "plant: warning: warm-up ping failed, flying on without: {e}"
-                                );
-                                warm_up = None;
-                            }
+                            Err(e) => close_lanes(&mut warm_up, &e),
                         }
                     }
                     rt::spin_until_ns(deadline)
@@ -481,8 +482,7 @@ fn fly(
         if let Some(w) = warm_up.as_deref()
             && let Err(e) = w.tidy()
         {
-            rt::say!("plant: warning: warm-up lane failed, flying on without: {e}");
-            warm_up = None;
+            close_lanes(&mut warm_up, &e);
         }
         seq += 1;
         tick += 1;
