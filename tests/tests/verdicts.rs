@@ -6,6 +6,7 @@
 use std::path::Path;
 use std::time::Duration;
 
+use bus::payload::GainsSample;
 use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample};
 use quadloop_tests::{
     LAUNCH_TIMEOUT, Processes, binary, launch, launch_flight, pids_with, stderr, summary,
@@ -247,6 +248,48 @@ fn a_reader_that_first_looks_after_the_flight_still_gets_all_of_it() {
     assert_eq!(seqs.len(), 101);
     assert_eq!(answered, said(&controller, " commands over"));
     assert_eq!(answered, 100);
+}
+
+/// The plant flies as soon as it sees a command publisher and a state subscriber, so by then
+/// the controller must have every other port open and be in its loop: otherwise the first states
+/// go unanswered (with the publisher opened first, the rest came about 5 ms later, and a
+/// benchmark flight lost its first 11 periods). Watched by spinning, so that a port opened after
+/// the publisher is seen.
+#[test]
+fn the_controller_is_ready_once_the_plant_sees_it() {
+    let domain = unique_domain("ctlready");
+    let d = Domain::new(&domain).unwrap();
+    // The plant's side of every topic the controller opens, there before it starts.
+    let bus = Bus::open(&d, "plant").unwrap();
+    let states = bus.outbox::<StateSample>().unwrap();
+    let commands = bus.polled_inbox::<CommandSample>(Depth::Latest).unwrap();
+    let gains = bus.outbox::<GainsSample>().unwrap();
+    let pings = bus.warm_up_outbox::<StateSample>().unwrap();
+    let answers = bus.warm_up_inbox::<CommandSample>().unwrap();
+    let mut p = Processes::default();
+    p.spawn(
+        "controller",
+        std::process::Command::new(binary("controller"))
+            .args(["--domain", &domain])
+            .stdin(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    );
+    let deadline = rt::now_ns() + 60_000_000_000;
+    while commands.publisher_count() < 1 {
+        assert!(rt::now_ns() < deadline, "the controller never published");
+        std::hint::spin_loop();
+    }
+    assert_eq!(
+        (
+            states.subscriber_count(),
+            gains.subscriber_count(),
+            pings.subscriber_count(),
+            answers.publisher_count()
+        ),
+        (1, 1, 1, 1),
+        "the command publisher came before the controller's other ports (state, gains, ping \
+         subscribers; answer publisher)"
+    );
 }
 
 /// The plant's `--await-monitor` waits for the subscriptions of the nodes named `monitor`, every

@@ -154,7 +154,6 @@ pub fn run(
 ) -> Result<ControllerReport, ControllerError> {
     let bus = Bus::open(&config.domain, "controller")?;
     let states = bus.inbox::<StateSample>(Depth::Latest)?;
-    let commands = bus.outbox::<CommandSample>()?;
     let gains_topic = bus.inbox::<GainsSample>(Depth::Latest)?;
     // The plant's warm-up pings (plant_node::WarmUp): optional, so a lane that cannot be opened
     // or fails later costs the rehearsal, never the flight.
@@ -163,6 +162,10 @@ pub fn run(
         .and_then(|pings| Ok((pings, bus.warm_up_outbox::<CommandSample>()?)))
         .inspect_err(|e| rt::say!("controller: warning: no warm-up answers: {e}"))
         .ok();
+    // Last: the plant flies once it sees a command publisher. Opened first, it left the plant
+    // flying while this process still opened the rest (about 5 ms here): a benchmark flight's
+    // first 11 states went unanswered.
+    let commands = bus.outbox::<CommandSample>()?;
     let mut controller = AnyController::new(&config.gains, &config.scenario.vehicle);
     // The law a warm-up ping is computed on: a copy of the one flying, taken at each ping, so
     // that rehearsing touches what the period's update will and changes nothing of it.
