@@ -175,13 +175,16 @@ impl Bus {
     pub fn outbox<T: Payload>(&self) -> Result<Outbox<T>, BusError> {
         let name = self.domain.service_name(T::TOPIC);
         let service = self.publish_subscribe::<T>(&name)?;
-        let publisher = self.publisher(&service, &name)?;
+        // The notifier first: readers see the publisher, and the plant flies once it sees the
+        // controller's, so it must be whole when it appears (opening the event may wait 20 ms
+        // for a service another process is creating).
         let notifier = self
             .event(T::TOPIC)?
             .notifier_builder()
             .default_event_id(EventId::new(event_id::SAMPLE))
             .create()
             .map_err(|e| port_error(&name, "creating the notifier", e))?;
+        let publisher = self.publisher(&service, &name)?;
         Ok(Outbox {
             service,
             publisher,
@@ -272,17 +275,7 @@ impl Bus {
         history: bool,
     ) -> Result<Inbox<T>, BusError> {
         let service = self.publish_subscribe::<T>(name)?;
-        let buffer = match depth {
-            Depth::Latest => 1,
-            Depth::Every => DEEP_BUFFER,
-        };
-        let mut builder = service.subscriber_builder().buffer_size(buffer);
-        if !history {
-            builder = builder.history_request(0);
-        }
-        let subscriber = builder
-            .create()
-            .map_err(|e| port_error(name, "creating the subscriber", e))?;
+        // The listener first, as the outbox's notifier: a subscriber is whole when it is seen.
         let listener = if listen {
             let listener = self
                 .event(T::TOPIC)?
@@ -295,6 +288,17 @@ impl Bus {
         } else {
             None
         };
+        let buffer = match depth {
+            Depth::Latest => 1,
+            Depth::Every => DEEP_BUFFER,
+        };
+        let mut builder = service.subscriber_builder().buffer_size(buffer);
+        if !history {
+            builder = builder.history_request(0);
+        }
+        let subscriber = builder
+            .create()
+            .map_err(|e| port_error(name, "creating the subscriber", e))?;
         Ok(Inbox {
             service,
             subscriber,
@@ -667,6 +671,65 @@ fn restrict_global_segment(domain: &Domain) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn spin_until(what: &str, mut seen: impl FnMut() -> bool) {
+        let deadline = rt::now_ns() + 20_000_000_000;
+        while !seen() {
+            assert!(rt::now_ns() < deadline, "{what} after 20 s");
+            std::hint::spin_loop();
+        }
+    }
+
+    /// The plant flies as soon as it sees the controller's command publisher and state
+    /// subscriber: a port visible before its event's (the notifier, the listener) let it fly
+    /// while the controller still opened the event, which waits 20 ms for a service another
+    /// process is creating (benchmark flights lost their first 10 periods so). Watched by
+    /// spinning, so that a gap between the two is seen.
+    #[test]
+    fn a_publisher_is_seen_only_with_its_notifier_and_a_subscriber_with_its_listener() {
+        let domain = Domain::new(&format!("whole{}", std::process::id())).unwrap();
+        let observer = Bus::open(&domain, "observer").unwrap();
+        // The observer's own ports: a reader of commands without a listener, a writer of
+        // states (a notifier, no listener).
+        let commands = observer
+            .polled_inbox::<CommandSample>(Depth::Latest)
+            .unwrap();
+        let states = observer.outbox::<StateSample>().unwrap();
+        let (state_event, command_event) = (
+            observer.event(Topic::State).unwrap(),
+            observer.event(Topic::Command).unwrap(),
+        );
+        let (done, wait) = std::sync::mpsc::channel::<()>();
+        let controller = {
+            let domain = domain.clone();
+            std::thread::spawn(move || {
+                let bus = Bus::open(&domain, "controller").unwrap();
+                let inbox = bus.inbox::<StateSample>(Depth::Latest).unwrap();
+                let outbox = bus.outbox::<CommandSample>().unwrap();
+                // Held until the observer has looked.
+                let _ = wait.recv();
+                drop((outbox, inbox, bus));
+            })
+        };
+        spin_until("no state subscriber", || states.subscriber_count() >= 1);
+        let listeners = state_event.dynamic_config().number_of_listeners();
+        spin_until("no command publisher", || commands.publisher_count() >= 1);
+        let notifiers = command_event.dynamic_config().number_of_notifiers();
+        done.send(()).unwrap();
+        controller.join().unwrap();
+        assert_eq!(
+            (listeners, notifiers),
+            (1, 1),
+            "a port was seen before its event's (state listeners, command notifiers)"
+        );
+        drop((commands, states, state_event, command_event, observer));
+        let left = crate::cleanup::remove_leftovers(&domain).unwrap();
+        assert!(
+            left.remaining_files.is_empty(),
+            "{:?}",
+            left.remaining_files
+        );
+    }
 
     fn type_name_of<T: Payload>() -> &'static str {
         // SAFETY: type_name only reads a constant.
