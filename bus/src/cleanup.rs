@@ -150,6 +150,23 @@ fn list_nodes(
     })
 }
 
+/// Removes the files of `domain` that a process was killed while creating, and returns them.
+/// iceoryx2 creates a segment write-only and makes it readable once it is initialised; opening
+/// one waits for that, forever once its creator is dead: a controller killed within
+/// milliseconds of its start left a service's dynamic segment so, and every later clean-up of
+/// the domain (the launcher's at its end, the next launch's at its start) hung in the node
+/// creation below. Only with no node alive, when nobody can still be creating one.
+fn remove_unfinished(domain: &Domain) -> Vec<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    domain_files(domain)
+        .into_iter()
+        .filter(|path| {
+            std::fs::metadata(path).is_ok_and(|m| m.permissions().mode() & 0o400 == 0)
+                && std::fs::remove_file(path).is_ok()
+        })
+        .collect()
+}
+
 /// Once no node of `domain` is alive: lets iceoryx2 remove the resources of its dead nodes
 /// (creating a node does that), then removes the domain's global management segment, which
 /// iceoryx2 keeps on purpose, and whatever else still carries the prefix. The latter are the
@@ -165,8 +182,8 @@ pub fn remove_leftovers(domain: &Domain) -> Result<Leftovers, BusError> {
             stale_removed: Vec::new(),
         });
     }
+    let mut stale_removed = remove_unfinished(domain);
     drop(crate::Bus::open(domain, "cleanup")?);
-    let mut stale_removed = Vec::new();
     if node_counts(domain)?.0 == 0 {
         for path in domain_files(domain) {
             if std::fs::remove_file(&path).is_ok()

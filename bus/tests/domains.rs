@@ -231,3 +231,37 @@ fn opening_a_domain_spares_a_domain_whose_name_it_begins() {
     assert_eq!(alive_node_names(&d.lab).unwrap(), ["plant"]);
     assert_eq!(alive_node_names(&d.lab_2).unwrap(), ["plant"]);
 }
+
+/// A process killed while iceoryx2 created one of its segments leaves it write-only and empty
+/// (as found after a controller was killed milliseconds after its start); opening it waits for
+/// its creator forever, and every clean-up of the domain, the launcher's included, hung on it.
+#[test]
+fn removing_leftovers_is_not_held_by_a_segment_its_dead_creator_never_finished() {
+    let mut d = Domains::new('u');
+    let lab = d.lab.clone();
+    d.spawn_node(&lab, "controller");
+    d.kill_children();
+    let unfinished = domain_files(&d.lab)
+        .into_iter()
+        .find(|p| p.starts_with("/dev/shm") && p.to_string_lossy().ends_with(".dynamic"))
+        .expect("the dead node's topic has a dynamic segment");
+    std::fs::write(&unfinished, b"").unwrap();
+    std::fs::set_permissions(&unfinished, std::fs::Permissions::from_mode(0o200)).unwrap();
+
+    let (done, finished) = std::sync::mpsc::channel();
+    std::thread::spawn(move || done.send(remove_leftovers(&lab).unwrap()));
+    let left = finished
+        .recv_timeout(Duration::from_secs(20))
+        .expect("removing the leftovers still waits after 20 s");
+    assert_eq!(left.alive_nodes, 0);
+    assert!(
+        left.remaining_files.is_empty(),
+        "{:?}",
+        left.remaining_files
+    );
+    assert!(
+        left.stale_removed.contains(&unfinished),
+        "{:?}",
+        left.stale_removed
+    );
+}
