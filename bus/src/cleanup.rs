@@ -150,12 +150,15 @@ fn list_nodes(
     })
 }
 
-/// Removes the files of `domain` that a process was killed while creating, and returns them.
-/// iceoryx2 creates a segment write-only and makes it readable once it is initialised; opening
-/// one waits for that, forever once its creator is dead: a controller killed within
-/// milliseconds of its start left a service's dynamic segment so, and every later clean-up of
+/// Removes the dynamic segments of `domain` that a process was killed while creating, and
+/// returns them. iceoryx2 creates a dynamic segment write-only (0200) and makes it 0600 once it
+/// is initialised, and opening one waits for that: forever once its creator is dead. A
+/// controller killed within milliseconds of its start left one so, and every later clean-up of
 /// the domain (the launcher's at its end, the next launch's at its start) hung in the node
-/// creation below. Only with no node alive, when nobody can still be creating one.
+/// creation below. (Static files are 0600 while unfinished, 0400 after: they hold nobody up and
+/// are left to the sweep.) Called with no node alive; like the sweep after it, it would take a
+/// segment from a process that starts a node on the domain at that very moment, which the
+/// launcher's lock rules out for its own launches.
 fn remove_unfinished(domain: &Domain) -> Vec<PathBuf> {
     use std::os::unix::fs::PermissionsExt;
     domain_files(domain)
@@ -163,11 +166,13 @@ fn remove_unfinished(domain: &Domain) -> Vec<PathBuf> {
         .filter(|path| {
             std::fs::metadata(path).is_ok_and(|m| m.permissions().mode() & 0o400 == 0)
                 && std::fs::remove_file(path).is_ok()
+                && !path.to_string_lossy().ends_with(".global_mgmt")
         })
         .collect()
 }
 
-/// Once no node of `domain` is alive: lets iceoryx2 remove the resources of its dead nodes
+/// Once no node of `domain` is alive: removes the segments a killed process left unfinished
+/// (opening one would wait forever), lets iceoryx2 remove the resources of its dead nodes
 /// (creating a node does that), then removes the domain's global management segment, which
 /// iceoryx2 keeps on purpose, and whatever else still carries the prefix. The latter are the
 /// remains of a node killed while it was being created: it has no details file yet, so iceoryx2

@@ -680,14 +680,27 @@ mod tests {
         }
     }
 
+    /// Removes a test domain's files however the test ends.
+    struct DomainFiles(Domain);
+
+    impl Drop for DomainFiles {
+        fn drop(&mut self) {
+            for path in crate::cleanup::domain_files(&self.0) {
+                let _ = std::fs::remove_file(path);
+            }
+        }
+    }
+
     /// The plant flies as soon as it sees the controller's command publisher and state
     /// subscriber: a port visible before its event's (the notifier, the listener) let it fly
     /// while the controller still opened the event, which waits 20 ms for a service another
-    /// process is creating (benchmark flights lost their first 10 periods so). Watched by
-    /// spinning, so that a gap between the two is seen.
+    /// process is creating (benchmark flights lost their first 10 periods so). The events exist
+    /// here already, so the gap left in the old order is only the creation of the notifier or
+    /// listener; watched by spinning, it was seen in 4 runs of 4.
     #[test]
     fn a_publisher_is_seen_only_with_its_notifier_and_a_subscriber_with_its_listener() {
         let domain = Domain::new(&format!("whole{}", std::process::id())).unwrap();
+        let _files = DomainFiles(domain.clone());
         let observer = Bus::open(&domain, "observer").unwrap();
         // The observer's own ports: a reader of commands without a listener, a writer of
         // states (a notifier, no listener).

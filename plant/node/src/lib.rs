@@ -268,8 +268,9 @@ impl WarmUp {
     }
 }
 
-/// A warm-up lane failed: said once, and the plant flies on without pinging.
-fn close_lanes(warm_up: &mut Option<&mut WarmUp>, e: &BusError) {
+/// A warm-up lane failed: said once, and the plant flies the rest of this episode without
+/// pinging (the lanes stay open; a serving plant tries them again in its next episode).
+fn stop_pinging(warm_up: &mut Option<&mut WarmUp>, e: &BusError) {
     rt::say!("plant: warning: warm-up lane failed, flying on without: {e}");
     *warm_up = None;
 }
@@ -377,7 +378,7 @@ fn fly(
                                 report.warm_up_pings += u64::from(done != Rehearsal::Skipped);
                                 report.warm_up_answers += u64::from(done == Rehearsal::Answered);
                             }
-                            Err(e) => close_lanes(&mut warm_up, &e),
+                            Err(e) => stop_pinging(&mut warm_up, &e),
                         }
                     }
                     rt::spin_until_ns(deadline)
@@ -482,7 +483,7 @@ fn fly(
         if let Some(w) = warm_up.as_deref()
             && let Err(e) = w.tidy()
         {
-            close_lanes(&mut warm_up, &e);
+            stop_pinging(&mut warm_up, &e);
         }
         seq += 1;
         tick += 1;
