@@ -119,6 +119,16 @@ fn child_node() {
     let _ = std::io::stdin().lines().count();
 }
 
+/// No node was alive and nothing of the domain remains.
+fn assert_all_removed(left: &bus::cleanup::Leftovers) {
+    assert_eq!(left.alive_nodes, 0);
+    assert!(
+        left.remaining_files.is_empty(),
+        "{:?}",
+        left.remaining_files
+    );
+}
+
 fn global_segment(domain: &Domain) -> PathBuf {
     domain_files(domain)
         .into_iter()
@@ -152,12 +162,7 @@ fn removing_leftovers_spares_a_domain_whose_name_it_begins() {
     assert!(before.len() > 5, "{before:?}");
     let left = remove_leftovers(&d.lab).unwrap();
 
-    assert_eq!(left.alive_nodes, 0);
-    assert!(
-        left.remaining_files.is_empty(),
-        "{:?}",
-        left.remaining_files
-    );
+    assert_all_removed(&left);
     assert!(
         domain_files(&d.lab).is_empty(),
         "{:?}",
@@ -253,12 +258,7 @@ fn removing_leftovers_is_not_held_by_a_segment_its_dead_creator_never_finished()
     let left = finished
         .recv_timeout(Duration::from_secs(20))
         .expect("removing the leftovers still waits after 20 s");
-    assert_eq!(left.alive_nodes, 0);
-    assert!(
-        left.remaining_files.is_empty(),
-        "{:?}",
-        left.remaining_files
-    );
+    assert_all_removed(&left);
     assert!(
         left.stale_removed.contains(&unfinished),
         "{:?}",

@@ -189,6 +189,16 @@ pub fn launch(args: &[&str]) -> Command {
     c
 }
 
+/// The controller alone on `domain`, its stdin closed and its stderr dropped (a test that reads
+/// it sets its own): the test plays the plant.
+pub fn controller_on(domain: &str) -> Command {
+    let mut c = Command::new(binary("controller"));
+    c.args(["--domain", domain])
+        .stdin(Stdio::null())
+        .stderr(Stdio::null());
+    c
+}
+
 /// How long a test's flight may take, build of nothing included.
 pub const LAUNCH_TIMEOUT: Duration = Duration::from_secs(120);
 

@@ -9,7 +9,7 @@ use std::time::Duration;
 use bus::payload::mode;
 use bus::{Bus, CommandSample, Depth, Domain, StateSample};
 use quadloop_tests::chaos::{Fault, Target, TrialConfig, TrialResult, passing_trial};
-use quadloop_tests::{Processes, binary, unique_domain};
+use quadloop_tests::{Processes, binary, controller_on, unique_domain};
 
 const DELAY_S: f64 = 0.5;
 const PERIOD_S: f64 = 0.002;
@@ -170,13 +170,7 @@ fn the_controller_refuses_a_non_finite_state_and_says_so() {
     let log_path = dir.path().join("controller.log");
     let log = std::fs::File::create(&log_path).unwrap();
     let mut p = Processes::default();
-    p.spawn(
-        "controller",
-        std::process::Command::new(binary("controller"))
-            .args(["--domain", &domain])
-            .stdin(std::process::Stdio::null())
-            .stderr(log),
-    );
+    p.spawn("controller", controller_on(&domain).stderr(log));
     let d = Domain::new(&domain).unwrap();
     let bus = Bus::open(&d, "plant").unwrap();
     let states = bus.outbox::<StateSample>().unwrap();

@@ -9,8 +9,8 @@ use std::time::Duration;
 use bus::payload::GainsSample;
 use bus::{Bus, BusError, CommandSample, Depth, Domain, StateSample};
 use quadloop_tests::{
-    LAUNCH_TIMEOUT, Processes, binary, launch, launch_flight, pids_with, stderr, summary,
-    unique_domain,
+    LAUNCH_TIMEOUT, Processes, binary, controller_on, launch, launch_flight, pids_with, stderr,
+    summary, unique_domain,
 };
 use supervisor::Signal;
 
@@ -267,13 +267,7 @@ fn the_controller_is_ready_once_the_plant_sees_it() {
     let pings = bus.warm_up_outbox::<StateSample>().unwrap();
     let answers = bus.warm_up_inbox::<CommandSample>().unwrap();
     let mut p = Processes::default();
-    p.spawn(
-        "controller",
-        std::process::Command::new(binary("controller"))
-            .args(["--domain", &domain])
-            .stdin(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()),
-    );
+    p.spawn("controller", &mut controller_on(&domain));
     let deadline = rt::now_ns() + 60_000_000_000;
     while commands.publisher_count() < 1 {
         assert!(rt::now_ns() < deadline, "the controller never published");
@@ -303,10 +297,7 @@ fn the_plant_waits_for_every_monitor_and_no_other_reader() {
     let mut p = Processes::default();
     p.spawn(
         "controller",
-        std::process::Command::new(binary("controller"))
-            .args(["--domain", &domain, "--rt-priority", "0"])
-            .stdin(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()),
+        controller_on(&domain).args(["--rt-priority", "0"]),
     );
     // The controller's command publisher first, so that only the monitor can be what is missing.
     let deadline = rt::now_ns() + 60_000_000_000;
