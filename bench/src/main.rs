@@ -90,7 +90,7 @@ struct PipelineArgs {
 #[derive(Args)]
 struct OutArgs {
     /// Output directory [default: runs/<UTC timestamp>-bench/].
-    #[arg(long)]
+    #[arg(long, value_parser = output::out_dir)]
     out: Option<PathBuf>,
 }
 

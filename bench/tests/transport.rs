@@ -72,3 +72,21 @@ fn bad_arguments_exit_with_code_2() {
         assert_eq!(run.status.code(), Some(2), "{args:?}");
     }
 }
+
+/// An `--out` that names a file is refused before anything is measured, the option named.
+#[test]
+fn an_out_that_is_a_file_is_a_usage_error() {
+    let file = tempfile::NamedTempFile::new().unwrap();
+    for command in ["transport", "pipeline", "all"] {
+        let run = Command::new(env!("CARGO_BIN_EXE_quadloop-bench"))
+            .args([command, "--out", file.path().to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{command}: {err}");
+        assert!(
+            err.contains("--out") && err.contains("not a directory"),
+            "{command}: {err}"
+        );
+    }
+}

@@ -286,6 +286,44 @@ fn the_controller_is_ready_once_the_plant_sees_it() {
     );
 }
 
+/// A plant stopped (by the launcher, by a user's Ctrl-C) while it waits for its peers says that
+/// it was stopped and what it waited for, not that the peers were not ready "after 2 µs".
+#[test]
+fn a_plant_stopped_while_it_waits_says_so() {
+    let domain = unique_domain("stopwait");
+    let d = Domain::new(&domain).unwrap();
+    let mut p = Processes::default();
+    p.spawn(
+        "plant",
+        std::process::Command::new(binary("plant"))
+            .args(["--domain", &domain, "--rt-priority", "0"])
+            .args(["--ready-timeout", "600"])
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped()),
+    );
+    // Its signal handlers are installed before it joins the bus: once its state publisher is
+    // seen, SIGTERM is a request to stop, not the default death.
+    let probe = Bus::open(&d, "probe").unwrap();
+    let states = probe.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+    let deadline = rt::now_ns() + 60_000_000_000;
+    while states.publisher_count() < 1 {
+        assert!(rt::now_ns() < deadline, "the plant never published");
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    drop((states, probe));
+    signal(pid_of("plant", &domain), Signal::TERM);
+    let o = p.output("plant", Duration::from_secs(60));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("stopped by signal before flying, while waiting for")
+            && err.contains("command publisher(s)"),
+        "{err}"
+    );
+    assert!(!err.contains("not ready after"), "{err}");
+}
+
 /// The plant's `--await-monitor` waits for the subscriptions of the nodes named `monitor`, every
 /// one of them, and of no other reader: an observer of both topics does not let it fly, and
 /// neither does one monitor while a second (started by hand, say) has not subscribed yet, which

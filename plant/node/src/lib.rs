@@ -85,6 +85,8 @@ pub enum PlantError {
         "lockstep: no command for state {seq} within {timeout_ms} ms; is the controller running?"
     )]
     LockstepStalled { seq: u64, timeout_ms: u64 },
+    #[error("stopped by signal before flying, while waiting for {what} on domain `{domain}`")]
+    StoppedWaiting { domain: String, what: String },
 }
 
 /// Flies `config.scenario` until its end or until `stop` is set.
@@ -565,7 +567,13 @@ fn await_peers(
         let Some((what, who)) = missing else {
             return Ok(());
         };
-        if start.elapsed() > config.ready_timeout || stop.load(Ordering::Relaxed) {
+        if stop.load(Ordering::Relaxed) {
+            return Err(PlantError::StoppedWaiting {
+                domain: config.domain.name().to_string(),
+                what,
+            });
+        }
+        if start.elapsed() > config.ready_timeout {
             return Err(PlantError::NotReady {
                 domain: config.domain.name().to_string(),
                 waited: start.elapsed(),
