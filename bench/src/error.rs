@@ -38,9 +38,22 @@ pub enum BenchError {
     },
     #[error("interrupted")]
     Interrupted,
+    #[error("--out {}: cannot write there: {source}", path.display())]
+    OutUnwritable {
+        path: PathBuf,
+        source: std::io::Error,
+    },
 }
 
 impl BenchError {
+    /// The process's exit code: 2 for what the user's arguments got wrong, else 1.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            BenchError::OutUnwritable { .. } => 2,
+            _ => 1,
+        }
+    }
+
     /// Wraps an I/O error with what was being done.
     pub fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> BenchError {
         let io = rt::IoError::doing(what);

@@ -189,7 +189,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             rt::say!("quadloop-bench: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }

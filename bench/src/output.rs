@@ -4,24 +4,46 @@ use std::path::{Path, PathBuf};
 
 use crate::error::BenchError;
 
-/// `out` if given, else `runs/<UTC timestamp>-bench/`; created.
+/// `out` if given, else `runs/<UTC timestamp>-bench/`; created, and proved writable before
+/// anything is measured.
 pub fn run_dir(out: Option<&Path>) -> Result<PathBuf, BenchError> {
     let dir = out.map(Path::to_path_buf).unwrap_or_else(|| {
         let stamp = chrono::Utc::now().format("%Y%m%d-%H%M%S");
         Path::new("runs").join(format!("{stamp}-bench"))
     });
-    std::fs::create_dir_all(&dir).map_err(BenchError::io(format!("creating {}", dir.display())))?;
+    let unwritable = |source| BenchError::OutUnwritable {
+        path: dir.clone(),
+        source,
+    };
+    std::fs::create_dir_all(&dir).map_err(unwritable)?;
+    tempfile::tempfile_in(&dir).map_err(unwritable)?;
     Ok(dir)
 }
 
-/// `--out`'s parser: a path that is a directory or nothing yet, so that a file given by mistake
-/// is a usage error (exit 2, the option named) before minutes of measuring, not a failure after.
+/// `--out`'s parser: a directory or a path that can become one, so that a mistaken path is a
+/// usage error (exit 2, the option named) before minutes of measuring, not a failure after.
 pub fn out_dir(arg: &str) -> Result<PathBuf, String> {
     let path = PathBuf::from(arg);
-    match path.metadata() {
-        Ok(meta) if !meta.is_dir() => Err("exists and is not a directory".to_string()),
-        _ => Ok(path),
+    if arg.is_empty() {
+        return Err("is empty (give a directory)".to_string());
     }
+    if path.symlink_metadata().is_ok() && !path.is_dir() {
+        return Err(if path.exists() {
+            "exists and is not a directory".to_string()
+        } else {
+            "is a link to nothing".to_string()
+        });
+    }
+    // The nearest part of the path that exists must be a directory to make the rest in.
+    if let Some(file) = path
+        .ancestors()
+        .skip(1)
+        .find(|a| a.symlink_metadata().is_ok())
+        .filter(|a| !a.is_dir())
+    {
+        return Err(format!("{} is not a directory", file.display()));
+    }
+    Ok(path)
 }
 
 /// Writes `text` to `dir/name`.

@@ -73,20 +73,46 @@ fn bad_arguments_exit_with_code_2() {
     }
 }
 
-/// An `--out` that names a file is refused before anything is measured, the option named.
+/// An `--out` that cannot be the run's directory (a file, a path under a file, a link to
+/// nothing, an empty path, a directory that takes no files) is refused before anything is
+/// measured, the option named.
 #[test]
-fn an_out_that_is_a_file_is_a_usage_error() {
-    let file = tempfile::NamedTempFile::new().unwrap();
+fn an_out_that_cannot_hold_the_report_is_a_usage_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let dangling = dir.path().join("dangling");
+    std::os::unix::fs::symlink(dir.path().join("nothing"), &dangling).unwrap();
+    let under_file = file.join("sub");
+    // Even root cannot make a file in /proc.
+    let outs = [
+        (file.to_str().unwrap(), "not a directory"),
+        (under_file.to_str().unwrap(), "not a directory"),
+        (dangling.to_str().unwrap(), "link to nothing"),
+        ("", "empty"),
+        ("/proc", "cannot write there"),
+    ];
     for command in ["transport", "pipeline", "all"] {
-        let run = Command::new(env!("CARGO_BIN_EXE_quadloop-bench"))
-            .args([command, "--out", file.path().to_str().unwrap()])
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&run.stderr);
-        assert_eq!(run.status.code(), Some(2), "{command}: {err}");
-        assert!(
-            err.contains("--out") && err.contains("not a directory"),
-            "{command}: {err}"
-        );
+        for (out, why) in outs {
+            let run = Command::new(env!("CARGO_BIN_EXE_quadloop-bench"))
+                .args([command, "--out", out])
+                .current_dir(dir.path())
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&run.stderr);
+            assert_eq!(run.status.code(), Some(2), "{command} --out {out:?}: {err}");
+            assert!(
+                err.contains("--out") && err.contains(why),
+                "{command} --out {out:?}: {err}"
+            );
+        }
     }
+    // Nothing was written beside them (an empty --out once wrote the report into the current
+    // directory).
+    let mut left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["a-file", "dangling"]);
 }

@@ -581,6 +581,11 @@ impl<E: std::error::Error + Send + Sync + 'static> OpenFailure<E> {
 
 /// Errors that go away by themselves: another process is cleaning up a dead node's service, or
 /// creating the same service at the same moment.
+/// An open error worth another attempt. iceoryx2's open-or-create alternates open and create
+/// until its creation timeout (wall time) passes, then returns its first error, the open's
+/// `DoesNotExist`, if it tried only once: what a process frozen or starved across that loop
+/// (SIGSTOP, a stalled vCPU) meets. It never means the service cannot be made, so it is
+/// transient here.
 trait Transient {
     fn is_transient(&self) -> bool;
 }
@@ -593,7 +598,8 @@ impl Transient for PublishSubscribeOpenOrCreateError {
             self,
             PublishSubscribeOpenOrCreateError::SystemInFlux
                 | PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                    O::ServiceInCorruptedState
+                    O::DoesNotExist
+                        | O::ServiceInCorruptedState
                         | O::IsMarkedForDestruction
                         | O::HangsInCreation
                         | O::Interrupt
@@ -616,7 +622,8 @@ impl Transient for EventOpenOrCreateError {
             self,
             EventOpenOrCreateError::SystemInFlux
                 | EventOpenOrCreateError::EventOpenError(
-                    O::ServiceInCorruptedState
+                    O::DoesNotExist
+                        | O::ServiceInCorruptedState
                         | O::IsMarkedForDestruction
                         | O::HangsInCreation
                         | O::Interrupt
@@ -761,5 +768,42 @@ mod tests {
             CandidateSample::TYPE_NAME
         );
         assert_eq!(type_name_of::<FitnessSample>(), FitnessSample::TYPE_NAME);
+    }
+
+    /// A process frozen across iceoryx2's open-or-create loop gets back the open's first
+    /// `DoesNotExist` (a hostile tester's SIGSTOP of 1 s at a controller's start: 3 of 23
+    /// launches failed so): opened again, not given up; what waiting cannot change still fails
+    /// at once.
+    #[test]
+    fn an_open_that_timed_out_on_does_not_exist_is_tried_again() {
+        /// How many calls `retry_transient` makes of an open that fails once with `error`.
+        fn calls_after<E: Transient + Copy>(error: E) -> (usize, bool) {
+            let mut calls = 0;
+            let opened = retry_transient(|| {
+                calls += 1;
+                if calls == 1 { Err(error) } else { Ok(()) }
+            });
+            (calls, opened.is_ok())
+        }
+        assert_eq!(
+            calls_after(
+                PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::DoesNotExist
+                )
+            ),
+            (2, true)
+        );
+        assert_eq!(
+            calls_after(EventOpenOrCreateError::EventOpenError(
+                EventOpenError::DoesNotExist
+            )),
+            (2, true)
+        );
+        assert_eq!(
+            calls_after(EventOpenOrCreateError::EventOpenError(
+                EventOpenError::IncompatibleMessagingPattern
+            )),
+            (1, false)
+        );
     }
 }

@@ -383,6 +383,36 @@ fn the_default_command_budget_follows_the_period() {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
+/// The predictive wait's lead and window are bounded by the 1 ms budget on both loop processes:
+/// `u64::MAX` µs once passed the check and wrapped to nonsense when turned into ns.
+#[test]
+fn a_spin_lead_or_window_past_the_budget_is_refused() {
+    for process in ["plant", "controller"] {
+        for (flag, value, ok) in [
+            ("--spin-lead-us", "1000", true),
+            ("--spin-lead-us", "1001", false),
+            ("--spin-lead-us", "18446744073709551615", false),
+            ("--spin-window-us", "1000", true),
+            ("--spin-window-us", "18446744073709551615", false),
+        ] {
+            let o = std::process::Command::new(quadloop_tests::binary(process))
+                .args([flag, value, "--check"])
+                .output()
+                .unwrap();
+            if ok {
+                assert!(
+                    o.status.success(),
+                    "{process} {flag} {value}: {}",
+                    stderr(&o)
+                );
+            } else {
+                assert_eq!(o.status.code(), Some(2), "{process} {flag} {value}");
+                assert!(stderr(&o).contains(flag), "{}", stderr(&o));
+            }
+        }
+    }
+}
+
 /// Links planted in `--out` under the names of the monitor's other files (the summary, the
 /// plots) would have the flight written outside it: refused before anything flies.
 #[test]

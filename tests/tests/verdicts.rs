@@ -317,7 +317,7 @@ fn a_plant_stopped_while_it_waits_says_so() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("stopped by signal before flying, while waiting for")
+        err.contains("stopped by signal before flying, while waiting for the controller")
             && err.contains("command publisher(s)"),
         "{err}"
     );

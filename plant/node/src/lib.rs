@@ -85,8 +85,14 @@ pub enum PlantError {
         "lockstep: no command for state {seq} within {timeout_ms} ms; is the controller running?"
     )]
     LockstepStalled { seq: u64, timeout_ms: u64 },
-    #[error("stopped by signal before flying, while waiting for {what} on domain `{domain}`")]
-    StoppedWaiting { domain: String, what: String },
+    #[error(
+        "stopped by signal before flying, while waiting for the {who} on domain `{domain}`: {what}"
+    )]
+    StoppedWaiting {
+        domain: String,
+        what: String,
+        who: &'static str,
+    },
 }
 
 /// Flies `config.scenario` until its end or until `stop` is set.
@@ -571,6 +577,7 @@ fn await_peers(
             return Err(PlantError::StoppedWaiting {
                 domain: config.domain.name().to_string(),
                 what,
+                who,
             });
         }
         if start.elapsed() > config.ready_timeout {
