@@ -11,9 +11,16 @@ pub fn run_dir(out: Option<&Path>) -> Result<PathBuf, BenchError> {
         let stamp = chrono::Utc::now().format("%Y%m%d-%H%M%S");
         Path::new("runs").join(format!("{stamp}-bench"))
     });
-    let unwritable = |source| BenchError::OutUnwritable {
-        path: dir.clone(),
-        source,
+    let given = out.is_some();
+    let unwritable = |source| {
+        if given {
+            BenchError::OutUnwritable {
+                path: dir.clone(),
+                source,
+            }
+        } else {
+            BenchError::io(format!("writing into {} (give --out)", dir.display()))(source)
+        }
     };
     std::fs::create_dir_all(&dir).map_err(unwritable)?;
     tempfile::tempfile_in(&dir).map_err(unwritable)?;
@@ -23,10 +30,11 @@ pub fn run_dir(out: Option<&Path>) -> Result<PathBuf, BenchError> {
 /// `--out`'s parser: a directory or a path that can become one, so that a mistaken path is a
 /// usage error (exit 2, the option named) before minutes of measuring, not a failure after.
 pub fn out_dir(arg: &str) -> Result<PathBuf, String> {
-    let path = PathBuf::from(arg);
     if arg.is_empty() {
         return Err("is empty (give a directory)".to_string());
     }
+    // Without a trailing slash, which would make a file's or a dead link's lstat fail.
+    let path = Path::new(arg).components().as_path().to_path_buf();
     if path.symlink_metadata().is_ok() && !path.is_dir() {
         return Err(if path.exists() {
             "exists and is not a directory".to_string()

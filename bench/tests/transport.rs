@@ -1,6 +1,7 @@
 //! `quadloop-bench transport` end to end: two real processes per transport, real iceoryx2,
 //! real sockets.
 
+use std::path::Path;
 use std::process::Command;
 
 const TRANSPORTS: [&str; 4] = ["iceoryx2-poll", "iceoryx2-event", "unix-datagram", "udp"];
@@ -84,10 +85,18 @@ fn an_out_that_cannot_hold_the_report_is_a_usage_error() {
     let dangling = dir.path().join("dangling");
     std::os::unix::fs::symlink(dir.path().join("nothing"), &dangling).unwrap();
     let under_file = file.join("sub");
-    // Even root cannot make a file in /proc.
+    let file_slash = format!("{}/", file.display());
+    let dangling_slash = format!("{}/", dangling.display());
+    // Even root cannot make a file in procfs.
+    assert!(
+        Path::new("/proc/self").exists(),
+        "procfs is mounted on /proc"
+    );
     let outs = [
         (file.to_str().unwrap(), "not a directory"),
         (under_file.to_str().unwrap(), "not a directory"),
+        (file_slash.as_str(), "not a directory"),
+        (dangling_slash.as_str(), "link to nothing"),
         (dangling.to_str().unwrap(), "link to nothing"),
         ("", "empty"),
         ("/proc", "cannot write there"),

@@ -36,8 +36,7 @@ pub const LINGER_NS: u64 = 2_000_000_000;
 
 /// How often [`Bus::linger_while`] lists the domain's nodes (a listing costs ~0.4 ms).
 const LINGER_LOOK_NS: u64 = 5_000_000;
-/// How often an open that fails transiently (a concurrent cleanup of a dead node's service) is
-/// retried before it is reported.
+/// How often an open that fails transiently (see `Transient`) is retried before it is reported.
 const OPEN_ATTEMPTS: u32 = 50;
 const OPEN_RETRY_PAUSE: Duration = Duration::from_millis(20);
 
@@ -579,13 +578,11 @@ impl<E: std::error::Error + Send + Sync + 'static> OpenFailure<E> {
     }
 }
 
-/// Errors that go away by themselves: another process is cleaning up a dead node's service, or
-/// creating the same service at the same moment.
-/// An open error worth another attempt. iceoryx2's open-or-create alternates open and create
-/// until its creation timeout (wall time) passes, then returns its first error, the open's
-/// `DoesNotExist`, if it tried only once: what a process frozen or starved across that loop
-/// (SIGSTOP, a stalled vCPU) meets. It never means the service cannot be made, so it is
-/// transient here.
+/// Errors that go away by themselves: another process is cleaning up a dead node's service or
+/// creating the same service at the same moment, or this process was frozen or starved
+/// (SIGSTOP, a stalled vCPU) across iceoryx2's open-or-create, which alternates open and create
+/// until its creation timeout (wall time) passes and then, if it tried only once, returns its
+/// first error, the open's `DoesNotExist`: never a sign that the service cannot be made.
 trait Transient {
     fn is_transient(&self) -> bool;
 }

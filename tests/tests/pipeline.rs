@@ -383,7 +383,8 @@ fn the_default_command_budget_follows_the_period() {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
-/// The predictive wait's lead and window are bounded by the 1 ms budget on both loop processes:
+/// The predictive wait's lead and window are bounded by 1000 µs (the command budget at the 2 ms
+/// period) on both loop processes:
 /// `u64::MAX` µs once passed the check and wrapped to nonsense when turned into ns.
 #[test]
 fn a_spin_lead_or_window_past_the_budget_is_refused() {
@@ -393,6 +394,7 @@ fn a_spin_lead_or_window_past_the_budget_is_refused() {
             ("--spin-lead-us", "1001", false),
             ("--spin-lead-us", "18446744073709551615", false),
             ("--spin-window-us", "1000", true),
+            ("--spin-window-us", "1001", false),
             ("--spin-window-us", "18446744073709551615", false),
         ] {
             let o = std::process::Command::new(quadloop_tests::binary(process))

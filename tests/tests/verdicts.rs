@@ -293,7 +293,7 @@ fn a_plant_stopped_while_it_waits_says_so() {
     let domain = unique_domain("stopwait");
     let d = Domain::new(&domain).unwrap();
     let mut p = Processes::default();
-    p.spawn(
+    let plant = p.spawn(
         "plant",
         std::process::Command::new(binary("plant"))
             .args(["--domain", &domain, "--rt-priority", "0"])
@@ -312,7 +312,7 @@ fn a_plant_stopped_while_it_waits_says_so() {
         rt::sleep_until_ns(rt::now_ns() + 2_000_000);
     }
     drop((states, probe));
-    signal(pid_of("plant", &domain), Signal::TERM);
+    signal(plant, Signal::TERM);
     let o = p.output("plant", Duration::from_secs(60));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");

@@ -327,10 +327,7 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
             result.leaked_files.len()
         ),
     ));
-    let growth = result
-        .shm_files_before_fault
-        .windows(2)
-        .any(|w| w[1] > w[0]);
+    let growth = files_grew(&result.shm_files_before_fault);
     result.checks.push(Check::judged(
         "shared memory does not grow",
         !growth,
@@ -353,4 +350,33 @@ pub fn run_trial(config: &TrialConfig) -> std::io::Result<TrialResult> {
     }
     result.ok = result.checks.iter().all(|c| c.ok);
     Ok(result)
+}
+
+/// Whether the domain's file count, taken before each fault, grew: it stayed above its first
+/// value over the last two faults. A file a process is creating or removing at the moment of a
+/// count (a restarted worker's port) is one count's blip, [81, 81, 81, 82, 81]; what the faults
+/// leave, even where it goes and comes back, persists to the end: the dead controllers' lane
+/// files, [87, 89, 87, 89, 89].
+fn files_grew(counts: &[usize]) -> bool {
+    match counts {
+        [first, later @ ..] if !later.is_empty() => later[later.len().saturating_sub(2)..]
+            .iter()
+            .all(|n| n > first),
+        _ => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::files_grew;
+
+    #[test]
+    fn a_blip_of_the_file_count_is_not_growth_and_what_stays_is() {
+        assert!(!files_grew(&[81, 81, 81, 82, 81]));
+        assert!(files_grew(&[87, 89, 87, 89, 89]));
+        assert!(files_grew(&[81, 82, 83, 84, 85]));
+        assert!(!files_grew(&[81, 81, 81, 81, 81]));
+        assert!(files_grew(&[81, 90]));
+        assert!(!files_grew(&[81]));
+    }
 }
