@@ -28,5 +28,5 @@ pub use domain::{DEFAULT_DOMAIN, Domain, MAX_WORKERS, PREFIX_END, PREFIX_START, 
 pub use error::BusError;
 pub use open::{Bus, Depth, Inbox, Outbox, Payload};
 pub use payload::{CommandSample, StateSample};
-pub use wait::{ArrivalPredictor, WaitArgs, WaitStrategy, Waiter};
+pub use wait::{ArrivalPredictor, MAX_LEAD_US, WaitArgs, WaitStrategy, Waiter};
 pub use watch::Watcher;

@@ -223,6 +223,11 @@ impl ArrivalPredictor {
     }
 }
 
+/// The longest any lead or spin window of a loop process may be, µs: the command budget at the
+/// paper's 2 ms period. A fixed bound, not one derived from a scenario's period: a 10 ms
+/// scenario does not spin longer either.
+pub const MAX_LEAD_US: u64 = 1000;
+
 /// The wait options every loop process takes on its command line (a `clap` flatten with the
 /// `clap` feature).
 #[derive(Debug, Clone)]
@@ -232,18 +237,18 @@ pub struct WaitArgs {
     #[cfg_attr(feature = "clap", arg(long, default_value = "predictive"))]
     pub wait: WaitStrategy,
     /// Predictive wait: start spinning at most this long before the expected arrival, µs (the
-    /// lead is learnt from how late this process's wake-ups are, up to this; at most 1000, the
-    /// command budget at the paper's 2 ms period).
+    /// lead is learnt from how late this process's wake-ups are, up to this; at most
+    /// [`MAX_LEAD_US`]).
     #[cfg_attr(
         feature = "clap",
-        arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=1000))
+        arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=MAX_LEAD_US))
     )]
     pub spin_lead_us: u64,
     /// Predictive wait: spin until this long after the expected arrival, then block, µs (at
-    /// most 1000, the command budget at the paper's 2 ms period).
+    /// most [`MAX_LEAD_US`]).
     #[cfg_attr(
         feature = "clap",
-        arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=1000))
+        arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=MAX_LEAD_US))
     )]
     pub spin_window_us: u64,
 }

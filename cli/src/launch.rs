@@ -534,13 +534,17 @@ fn fly(
 
 /// The verdict of the first process (but `ignored`) that exited unsuccessfully: the monitor's
 /// exit code is its judgement of the flight and becomes the launch's; any other failure is 1.
+/// A plant stopped by a signal before the end of its scenario (its exit code 3) published an
+/// END_OF_RUN that says so: the monitor beside it judges that flight incomplete, and its verdict
+/// is the launch's.
 fn first_failure(procs: &[Proc], ignored: Option<usize>) -> Option<Verdict> {
     procs.iter().enumerate().find_map(|(i, p)| {
         if Some(i) == ignored {
             return None;
         }
         let exit = p.exit()?;
-        if exit.success() {
+        let stopped_mid_run = exit.code() == Some(i32::from(rt::EXIT_STOPPED_MID_RUN));
+        if exit.success() || (p.name() == "plant" && stopped_mid_run) {
             return None;
         }
         let code = match (p.name(), exit.code()) {
@@ -549,7 +553,6 @@ fn first_failure(procs: &[Proc], ignored: Option<usize>) -> Option<Verdict> {
             ("monitor", Some(c)) => Corruption::from_exit_code(c).map_or(1, Corruption::exit_code),
             _ => 1,
         };
-        let stopped_mid_run = exit.code() == Some(i32::from(rt::EXIT_STOPPED_MID_RUN));
         Some(Verdict::Failed {
             code,
             reason: if p.name() == "controller" && stopped_mid_run {

@@ -17,9 +17,11 @@ pub fn enter_loop(
     (guard, stop)
 }
 
-/// The exit code of a loop process that a signal stopped in the middle of a run it was serving
-/// (the controller): however cleanly it left, it did not serve the run to its end. A launcher
-/// on another host than the plant takes its word for it.
+/// The exit code of a loop process that a signal stopped in the middle of a run: the plant
+/// before the end of its scenario, the controller in the middle of a run it was serving. However
+/// cleanly it left, it did not do what it was started for. A launcher on another host than the
+/// plant takes the controller's word for it; beside the plant the monitor's verdict on the
+/// flight it recorded (incomplete) is the launch's.
 pub const EXIT_STOPPED_MID_RUN: u8 = 3;
 
 /// How a loop's run ended: its closing line, and the exit code (0 unless the run says it did

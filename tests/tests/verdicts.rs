@@ -324,6 +324,49 @@ fn a_plant_stopped_while_it_waits_says_so() {
     assert!(!err.contains("not ready after"), "{err}");
 }
 
+/// A plant stopped by a signal once it flies did not fly its scenario: it exits 3, as a
+/// controller stopped mid-run does, and says where it stopped (it exited 0 before).
+#[test]
+fn a_plant_stopped_mid_flight_exits_3_and_says_so() {
+    let domain = unique_domain("stopflying");
+    let d = Domain::new(&domain).unwrap();
+    let mut p = Processes::default();
+    p.spawn(
+        "controller",
+        controller_on(&domain).args(["--rt-priority", "0"]),
+    );
+    let plant = p.spawn(
+        "plant",
+        std::process::Command::new(binary("plant"))
+            .args(["--domain", &domain, "--rt-priority", "0"])
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped()),
+    );
+    let probe = Bus::open(&d, "probe").unwrap();
+    let states = probe.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+    let deadline = rt::now_ns() + 60_000_000_000;
+    loop {
+        assert!(rt::now_ns() < deadline, "the plant never flew 50 periods");
+        if states.take().unwrap().is_some_and(|s| s.header.tick >= 50) {
+            break;
+        }
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    drop((states, probe));
+    signal(plant, Signal::TERM);
+    let o = p.output("plant", Duration::from_secs(60));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("(stopped by signal before the end of its scenario)"),
+        "{err}"
+    );
+    // The controller ends on the END_OF_RUN that says so, cleanly.
+    let c = p.output("controller", Duration::from_secs(60));
+    assert!(c.status.success(), "controller: {}", stderr(&c));
+}
+
 /// The plant's `--await-monitor` waits for the subscriptions of the nodes named `monitor`, every
 /// one of them, and of no other reader: an observer of both topics does not let it fly, and
 /// neither does one monitor while a second (started by hand, say) has not subscribed yet, which
@@ -583,4 +626,10 @@ fn a_flight_cut_short_from_outside_the_launch_is_incomplete() {
         "stopped at {stopped_at} s"
     );
     assert!(stderr(&o).contains("Incomplete"), "{}", stderr(&o));
+    // The plant's exit code 3 does not stand in for the monitor's verdict on the flight.
+    let log = std::fs::read_to_string(out.join("plant.log")).unwrap();
+    assert!(
+        log.contains("(stopped by signal before the end of its scenario)"),
+        "{log}"
+    );
 }

@@ -13,6 +13,10 @@ use scenario::Scenario;
 static ALLOCATOR: rt::CountingAllocator = rt::CountingAllocator;
 
 /// The quadrotor plant: publishes its state every period and flies the controller's commands.
+///
+/// Exit code: 0 when it flew its scenario to its end (a serving plant: until it was stopped),
+/// 3 when a signal stopped it before the end of the scenario it was flying, 2 for bad input, 1
+/// for an error (the bus, peers not ready or a signal while waiting for them, a lockstep stall).
 #[derive(Parser)]
 #[command(name = "plant", version)]
 struct Cli {
@@ -52,8 +56,9 @@ struct Cli {
     #[arg(long, default_value_t = 10.0)]
     ready_timeout: f64,
     /// Wake up to this long before each deadline and spin to it, µs (the lead is learnt from
-    /// how late the plant's wake-ups are, up to this); 0 sleeps to the deadline itself.
-    #[arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    /// how late the plant's wake-ups are, up to this; at most 1000); 0 sleeps to the deadline
+    /// itself.
+    #[arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=bus::MAX_LEAD_US))]
     wake_lead_us: u64,
     /// Do not rehearse each period's round trip in the lead before its deadline (the warm-up
     /// ping, docs/pipeline.md): the loop's path then starts each period cold.
@@ -83,7 +88,16 @@ fn main() -> ExitCode {
             }
             options
         },
-        |config, stop| node::run(config, stop).map(|r| summary(config, &r).into()),
+        |config, stop| {
+            node::run(config, stop).map(|r| rt::Closing {
+                line: summary(config, &r),
+                code: if r.stopped_early {
+                    rt::EXIT_STOPPED_MID_RUN
+                } else {
+                    0
+                },
+            })
+        },
     )
 }
 
@@ -107,7 +121,7 @@ fn summary(config: &PlantConfig, r: &node::PlantReport) -> String {
         r.loop_allocations,
         rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
         if r.stopped_early {
-            " (stopped by signal)"
+            " (stopped by signal before the end of its scenario)"
         } else {
             ""
         }
