@@ -26,7 +26,7 @@ pub mod watch;
 pub use convert::{kind_from_wire, kind_to_wire, mode_from_wire, mode_to_wire};
 pub use domain::{DEFAULT_DOMAIN, Domain, MAX_WORKERS, PREFIX_END, PREFIX_START, Topic};
 pub use error::BusError;
-pub use open::{Bus, Depth, Inbox, Outbox, Payload};
+pub use open::{Bus, Depth, Inbox, LINGER_NS, Outbox, Payload};
 pub use payload::{CommandSample, StateSample};
 pub use wait::{ArrivalPredictor, MAX_LEAD_US, WaitArgs, WaitStrategy, Waiter};
 pub use watch::Watcher;

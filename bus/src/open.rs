@@ -139,14 +139,20 @@ impl Bus {
     }
 
     /// Keeps this process's samples on the bus while a node named `reader` is alive on the
-    /// domain, until `stop` is set or [`LINGER_NS`] has passed; returns whether the reader left.
+    /// domain, until `stop` is set or `longest_ns` ([`LINGER_NS`] at the end of a run) has
+    /// passed; returns whether the reader left.
     /// iceoryx2 hands a subscriber a publisher's samples only while that publisher exists (the
     /// subscriber connects to it when it next receives): a monitor that had not looked yet when
     /// the flight ended, descheduled through a lockstep flight of a few milliseconds, say, would
     /// find nothing. Only `reader` is waited for: a bridge or an observer that stays subscribed
     /// does not hold the process, and a dead node is not alive.
-    pub fn linger_while(&self, reader: &str, stop: &AtomicBool) -> Result<bool, BusError> {
-        let until = rt::now_ns() + LINGER_NS;
+    pub fn linger_while(
+        &self,
+        reader: &str,
+        longest_ns: u64,
+        stop: &AtomicBool,
+    ) -> Result<bool, BusError> {
+        let until = rt::now_ns() + longest_ns;
         loop {
             if !crate::cleanup::alive_node_names(&self.domain)?
                 .iter()

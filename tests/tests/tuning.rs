@@ -370,3 +370,137 @@ fn tuned_gains_reach_a_flying_controller_and_bad_gains_never_do() {
     );
     assert_eq!(processes_on(&domain_name), Vec::<String>::new());
 }
+
+/// SIGTERM (the pipeline route) or SIGINT (worker processes) to `tuner pso` mid-run: it ends at
+/// its next swarm, stops its processes, removes its domain's files and exits 130 saying so.
+/// Before, SIGTERM killed it (143) and both left the domain's `global_mgmt` file behind.
+#[test]
+fn a_stopped_tuning_leaves_nothing_and_exits_130() {
+    for (route, signal) in [
+        (&["--via", "pipeline"][..], libc::SIGTERM),
+        (&["--workers", "2"][..], libc::SIGINT),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let domain = unique_domain("stoptuning");
+        let out = dir.path().join("pso");
+        let mut args = vec![
+            "pso",
+            "--particles",
+            "6",
+            "--iterations",
+            "500",
+            "--domain",
+            &domain,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(route);
+        let mut p = Processes::default();
+        let pid = p.spawn("tuner", &mut tuner(&args));
+        let mut lines = Vec::new();
+        let mut sent = false;
+        for line in BufReader::new(p.stderr("tuner")).lines() {
+            let line = line.unwrap();
+            if !sent && line.contains("iteration 2/") {
+                // SAFETY: signalling a process this test started.
+                assert_eq!(unsafe { libc::kill(pid as i32, signal) }, 0);
+                sent = true;
+            }
+            lines.push(line);
+        }
+        let status = p.wait("tuner", TIMEOUT);
+        let said = lines.join("\n");
+        assert!(sent, "{route:?}: never reached iteration 2: {said}");
+        assert_eq!(status.code(), Some(130), "{route:?}: {said}");
+        assert!(
+            said.contains("stopped by a signal before the tuning's end"),
+            "{route:?}: {said}"
+        );
+        assert!(!out.join("pso.json").exists(), "{route:?}");
+        assert_eq!(processes_on(&domain), Vec::<String>::new(), "{route:?}");
+        assert_eq!(
+            leftovers(&domain),
+            Vec::<std::path::PathBuf>::new(),
+            "{route:?}"
+        );
+    }
+}
+
+/// A worker frozen (SIGSTOP) for the rest of the run: once a candidate sent to it times out, it
+/// gets none while the other answers, so only what it held is sent again, not its share of
+/// every later swarm (which waited out the timeout each time: a hostile tester's 150-iteration
+/// run did not finish in 120 s). The result is the undisturbed one.
+#[test]
+fn a_frozen_worker_is_left_out_until_it_answers() {
+    let dir = tempfile::tempdir().unwrap();
+    let domain = unique_domain("frozenworker");
+    let mut p = Processes::default();
+    let particles = 8;
+    let common = [
+        "pso",
+        "--particles",
+        "8",
+        "--iterations",
+        "12",
+        "--seed",
+        "5",
+        "--worker-timeout",
+        "1",
+    ];
+    let reference = dir.path().join("reference");
+    let mut undisturbed: Vec<&str> = common.to_vec();
+    undisturbed.extend(["--out", reference.to_str().unwrap()]);
+    p.spawn("reference", &mut tuner(&undisturbed));
+    assert!(p.output("reference", TIMEOUT).status.success());
+
+    let frozen = dir.path().join("frozen");
+    let mut with_workers: Vec<&str> = common.to_vec();
+    with_workers.extend([
+        "--workers",
+        "2",
+        "--domain",
+        &domain,
+        "--out",
+        frozen.to_str().unwrap(),
+    ]);
+    let mut group = Processes::default();
+    group.spawn("tuner", &mut tuner(&with_workers));
+    let mut lines = Vec::new();
+    let mut victim = None;
+    for line in BufReader::new(group.stderr("tuner")).lines() {
+        let line = line.unwrap();
+        if victim.is_none() && line.contains("iteration 2/") {
+            let workers = pids_with(&["worker", &domain]);
+            assert_eq!(workers.len(), 2, "two workers");
+            // SAFETY: signalling a process this test started (through the tuner).
+            assert_eq!(unsafe { libc::kill(workers[0] as i32, libc::SIGSTOP) }, 0);
+            victim = Some(workers[0]);
+        }
+        lines.push(line);
+    }
+    let status = group.wait("tuner", TIMEOUT);
+    if let Some(v) = victim {
+        // SAFETY: as above; the tuner may have killed it already.
+        unsafe { libc::kill(v as i32, libc::SIGCONT) };
+    }
+    let said = lines.join("\n");
+    assert!(status.success(), "{said}");
+    assert!(victim.is_some(), "never reached iteration 2: {said}");
+    let resent: u64 = lines
+        .iter()
+        .find_map(|l| {
+            l.strip_prefix("pso: ")?
+                .split(" candidates were sent again")
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap_or_else(|| panic!("nothing was sent again: {said}"));
+    assert!(
+        (1..=particles).contains(&resent),
+        "{resent} candidates sent again for a worker frozen over 10 swarms of {particles}: {said}"
+    );
+    assert_eq!(result(&reference), result(&frozen), "the same result");
+    assert_eq!(processes_on(&domain), Vec::<String>::new());
+    assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
+}

@@ -367,6 +367,105 @@ fn a_plant_stopped_mid_flight_exits_3_and_says_so() {
     assert!(c.status.success(), "controller: {}", stderr(&c));
 }
 
+/// A serving plant (the tuner's pipeline) stopped in the middle of an episode did not fly it:
+/// exit 3, and its line says so (it exited 0 and said nothing, and the tuner reported "the
+/// pipeline's plant exited with code 0").
+#[test]
+fn a_serving_plant_stopped_mid_episode_exits_3_and_says_so() {
+    let domain = unique_domain("stopserving");
+    let d = Domain::new(&domain).unwrap();
+    let mut p = Processes::default();
+    p.spawn(
+        "controller",
+        controller_on(&domain).args(["--rt-priority", "0"]),
+    );
+    let plant = p.spawn(
+        "plant",
+        std::process::Command::new(binary("plant"))
+            .args(["--domain", &domain, "--rt-priority", "0", "--serve"])
+            // Lockstep: an hour of flight takes long enough to be stopped in.
+            .args(["--duration", "3600"])
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped()),
+    );
+    let tuner = Bus::open(&d, "tuner").unwrap();
+    let episodes = tuner.outbox::<bus::payload::EpisodeSample>().unwrap();
+    let states = tuner.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+    let deadline = rt::now_ns() + 60_000_000_000;
+    while episodes.subscriber_count() < 1 {
+        assert!(
+            rt::now_ns() < deadline,
+            "the plant never asked for episodes"
+        );
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    episodes
+        .send(&bus::payload::EpisodeSample { id: 1, gains_id: 0 })
+        .unwrap();
+    loop {
+        assert!(rt::now_ns() < deadline, "the episode never flew 50 periods");
+        if states
+            .take()
+            .unwrap()
+            .is_some_and(|s| s.header.episode_id == 1 && s.header.tick >= 50)
+        {
+            break;
+        }
+        rt::sleep_until_ns(rt::now_ns() + 2_000_000);
+    }
+    drop((states, episodes, tuner));
+    signal(plant, Signal::TERM);
+    let o = p.output("plant", Duration::from_secs(60));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("0 episodes,")
+            && err.contains("(stopped by signal in the middle of an episode)"),
+        "{err}"
+    );
+}
+
+/// A plant stopped by a signal stays on the bus until the monitor has its samples: a monitor
+/// that had not looked yet (it drains every 10 ms, and may be descheduled) judges the flight
+/// `incomplete` (9) at once. Before, a plant stopped in its first periods left at once: the
+/// monitor found nothing, waited, and the launch failed after 10 s naming the monitor (a
+/// hostile tester, busy machine: 6 of 27 stops in the first 12 ms). Here the monitor is frozen
+/// across the stop, so that it has not looked.
+#[test]
+fn a_plant_stopped_before_the_monitor_looked_is_judged_incomplete_at_once() {
+    let domain = unique_domain("earlystop");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    launch_until(&mut p, &domain, &out, &["--duration", "10"], 0.0);
+    let monitor = pid_of("monitor", &domain);
+    signal(monitor, Signal::STOP);
+    let observer = Bus::open(&Domain::new(&domain).unwrap(), "observer").unwrap();
+    let states = observer.polled_inbox::<StateSample>(Depth::Latest).unwrap();
+    signal(pid_of("plant", &domain), Signal::TERM);
+    // The plant's END_OF_RUN, read while it is still on the bus.
+    let deadline = rt::now_ns() + 60_000_000_000;
+    loop {
+        if rt::now_ns() > deadline {
+            signal(monitor, Signal::CONT);
+            panic!("no END_OF_RUN seen from the stopped plant");
+        }
+        if states.take().unwrap().is_some_and(|s| s.is_end_of_run()) {
+            break;
+        }
+        rt::sleep_until_ns(rt::now_ns() + 100_000);
+    }
+    drop((states, observer));
+    signal(monitor, Signal::CONT);
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert_eq!(o.status.code(), Some(9), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["ended_by"], "plant_stopped", "{}", s["reasons"]);
+    assert_eq!(s["reasons"][0]["kind"], "incomplete", "{}", s["reasons"]);
+    assert_eq!(s["lost"], 0, "{s}");
+}
+
 /// The plant's `--await-monitor` waits for the subscriptions of the nodes named `monitor`, every
 /// one of them, and of no other reader: an observer of both topics does not let it fly, and
 /// neither does one monitor while a second (started by hand, say) has not subscribed yet, which

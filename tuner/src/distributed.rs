@@ -119,6 +119,10 @@ struct Worker {
     id: u32,
     child: Option<supervisor::Proc>,
     alive: bool,
+    /// A candidate sent to it went unanswered past the timeout, and nothing has come from it
+    /// since: a frozen worker (SIGSTOP, a stalled host) whose node is still alive. It gets no
+    /// candidates while another worker answers, or each swarm would wait out the timeout again.
+    silent: bool,
 }
 
 /// A swarm's evaluations spread over worker processes.
@@ -184,6 +188,7 @@ impl Workers {
                 id,
                 child: Some(child),
                 alive: true,
+                silent: false,
             });
         }
         Workers::connect(domain, workers, problem, scenario_spec, timeout)
@@ -208,6 +213,7 @@ impl Workers {
                 id,
                 child: None,
                 alive: true,
+                silent: false,
             })
             .collect();
         let mut w = Workers::connect(domain, workers, problem, scenario_spec, timeout)?;
@@ -296,6 +302,7 @@ impl Workers {
                             id,
                             child: None,
                             alive: true,
+                            silent: false,
                         });
                         self.joined_at_ns = now;
                     }
@@ -367,10 +374,15 @@ impl BatchEvaluator for Workers {
         // (worker slot, sent at) per particle.
         let mut sent: Vec<(usize, u64)> = Vec::with_capacity(positions.len());
         let mut next = 0;
+        // The next live worker in turn, one that answers if any does.
         let mut pick = |workers: &[Worker]| -> Option<usize> {
-            (0..workers.len())
-                .map(|k| (next + k) % workers.len())
-                .find(|&s| workers[s].alive)
+            let turn = |usable: &dyn Fn(&Worker) -> bool| {
+                (0..workers.len())
+                    .map(|k| (next + k) % workers.len())
+                    .find(|&s| usable(&workers[s]))
+            };
+            turn(&|w| w.alive && !w.silent)
+                .or_else(|| turn(&|w| w.alive))
                 .inspect(|&s| next = s + 1)
         };
         for (i, x) in positions.iter().enumerate() {
@@ -382,6 +394,9 @@ impl BatchEvaluator for Workers {
         }
         while results.iter().any(Option::is_none) {
             while let Some(a) = self.answers.take()? {
+                if let Some(w) = self.workers.iter_mut().find(|w| w.id == a.worker) {
+                    w.silent = false;
+                }
                 if a.job_id == self.job.job_id
                     && a.batch == self.batch
                     && (a.index as usize) < results.len()
@@ -395,6 +410,7 @@ impl BatchEvaluator for Workers {
                 let (slot, at) = sent[i];
                 if results[i].is_none() && (!self.workers[slot].alive || now > at + self.timeout_ns)
                 {
+                    self.workers[slot].silent |= self.workers[slot].alive;
                     if self.live() == 0 {
                         self.await_live_worker()?;
                         now = rt::now_ns();

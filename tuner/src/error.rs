@@ -16,13 +16,23 @@ pub enum TunerError {
     /// A process the tuner relies on (worker, plant, controller) is missing or misbehaves.
     #[error("{0}")]
     Process(String),
+    /// SIGINT or SIGTERM before the tuning's end (exit code 130).
+    #[error("stopped by a signal before the tuning's end; nothing written")]
+    Interrupted,
+}
+
+impl From<std::convert::Infallible> for TunerError {
+    fn from(never: std::convert::Infallible) -> TunerError {
+        match never {}
+    }
 }
 
 impl TunerError {
-    /// 2 for bad input (like a usage error), 1 for everything else.
+    /// 2 for bad input (like a usage error), 130 when interrupted, 1 for everything else.
     pub fn exit_code(&self) -> i32 {
         match self {
             TunerError::Config(_) => 2,
+            TunerError::Interrupted => 130,
             _ => 1,
         }
     }

@@ -1,8 +1,11 @@
 //! Who computes the fitness of a swarm: threads of this process, worker processes on the bus,
 //! or the plant and controller processes of the pipeline.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 
+use crate::TunerError;
 use crate::fitness::Problem;
 use crate::pso::BatchEvaluator;
 
@@ -19,5 +22,113 @@ impl BatchEvaluator for InProcess<'_> {
             .par_iter()
             .map(|x| self.problem.fitness(x))
             .collect())
+    }
+}
+
+/// Any evaluator, ended at its next swarm once `stop` is set (SIGINT, SIGTERM): the tuner then
+/// leaves through its own teardown, its processes stopped and its domain's files removed,
+/// instead of dying with them in place. An evaluator that fails once `stop` is set (its
+/// processes were stopped with it) was interrupted, not broken.
+pub struct UntilStopped<'a, E> {
+    pub evaluator: &'a mut E,
+    pub stop: &'a AtomicBool,
+}
+
+impl<E: BatchEvaluator> BatchEvaluator for UntilStopped<'_, E>
+where
+    E::Error: Into<TunerError>,
+{
+    type Error = TunerError;
+
+    fn evaluate(&mut self, positions: &[Vec<f64>]) -> Result<Vec<f64>, TunerError> {
+        let stopped = |stop: &AtomicBool| stop.load(Ordering::Relaxed);
+        if stopped(self.stop) {
+            return Err(TunerError::Interrupted);
+        }
+        self.evaluator.evaluate(positions).map_err(|e| {
+            if stopped(self.stop) {
+                TunerError::Interrupted
+            } else {
+                e.into()
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Counts its swarms; the stop is set while it evaluates the swarm numbered `stop_in`, and
+    /// that swarm fails, as a pipeline whose plant was stopped with the tuner.
+    struct Swarms<'a> {
+        flown: usize,
+        stop_in: Option<usize>,
+        stop: &'a AtomicBool,
+    }
+
+    impl BatchEvaluator for Swarms<'_> {
+        type Error = TunerError;
+
+        fn evaluate(&mut self, positions: &[Vec<f64>]) -> Result<Vec<f64>, TunerError> {
+            self.flown += 1;
+            if self.stop_in == Some(self.flown) {
+                self.stop.store(true, Ordering::Relaxed);
+                return Err(TunerError::Process(
+                    "the pipeline's plant was stopped".into(),
+                ));
+            }
+            Ok(vec![0.0; positions.len()])
+        }
+    }
+
+    #[test]
+    fn a_stop_ends_the_tuning_at_the_next_swarm() {
+        let stop = AtomicBool::new(false);
+        let mut swarms = Swarms {
+            flown: 0,
+            stop_in: None,
+            stop: &stop,
+        };
+        let mut e = UntilStopped {
+            evaluator: &mut swarms,
+            stop: &stop,
+        };
+        assert!(e.evaluate(&[vec![1.0]]).is_ok());
+        stop.store(true, Ordering::Relaxed);
+        assert!(matches!(
+            e.evaluate(&[vec![1.0]]),
+            Err(TunerError::Interrupted)
+        ));
+        assert_eq!(swarms.flown, 1, "no swarm is flown once stopped");
+    }
+
+    #[test]
+    fn a_failure_is_the_evaluators_unless_a_stop_came_with_it() {
+        let never = AtomicBool::new(false);
+        let mut broken = Swarms {
+            flown: 0,
+            stop_in: Some(1),
+            stop: &AtomicBool::new(false),
+        };
+        let e = UntilStopped {
+            evaluator: &mut broken,
+            stop: &never,
+        }
+        .evaluate(&[vec![1.0]]);
+        assert!(matches!(e, Err(TunerError::Process(_))), "{e:?}");
+
+        let stop = AtomicBool::new(false);
+        let mut interrupted = Swarms {
+            flown: 0,
+            stop_in: Some(1),
+            stop: &stop,
+        };
+        let e = UntilStopped {
+            evaluator: &mut interrupted,
+            stop: &stop,
+        }
+        .evaluate(&[vec![1.0]]);
+        assert!(matches!(e, Err(TunerError::Interrupted)), "{e:?}");
     }
 }

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use controller::{ControllerKind, Gains};
 use scenario::Scenario;
-use tuner::evaluators::InProcess;
+use tuner::evaluators::{InProcess, UntilStopped};
 use tuner::fitness::{self, Objective, Problem, Target};
 use tuner::pso::PsoConfig;
 use tuner::scenarios::{Aggregate, ScenarioSet};
@@ -334,8 +334,11 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     let timeout = std::time::Duration::from_secs_f64(args.worker_timeout);
     // The domain is this run's own unless shared: its files go when the run returns, failed or
     // not (after the pipeline's processes, which the loop's scope drops first). A tuner killed
-    // by a signal leaves them to the next user of the domain (docs/reliability.md).
+    // by SIGKILL leaves them to the next user of the domain (docs/reliability.md).
     let _own_domain = (!shared).then(|| OwnDomain(domain.clone()));
+    // From here SIGINT and SIGTERM end the tuning at its next swarm, through the teardown above
+    // and the evaluators' own (their processes stopped), with exit code 130.
+    let stop = rt::stop_on_signals();
     let mut runs = Vec::new();
     for &particles in &sizes {
         let config = args.swarm.config(particles);
@@ -348,7 +351,16 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                 tuner::scenarios::Source::MonteCarlo { .. } => spec.clone(),
             };
             let mut pipeline = tuner::pipeline::Pipeline::start(bin_dir, &domain, &problem, &one)?;
-            tune::run(&config, &problem, "pipeline", &mut pipeline, &label)?
+            tune::run(
+                &config,
+                &problem,
+                "pipeline",
+                &mut UntilStopped {
+                    evaluator: &mut pipeline,
+                    stop: &stop,
+                },
+                &label,
+            )?
         } else if args.workers > 0 || args.attach {
             let mut workers = if args.attach {
                 tuner::distributed::Workers::attach(&domain, &problem, &spec, timeout)?
@@ -363,7 +375,16 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                 )?
             };
             let name = format!("{} workers", workers.live());
-            let t = tune::run(&config, &problem, &name, &mut workers, &label)?;
+            let t = tune::run(
+                &config,
+                &problem,
+                &name,
+                &mut UntilStopped {
+                    evaluator: &mut workers,
+                    stop: &stop,
+                },
+                &label,
+            )?;
             if workers.redispatched > 0 {
                 rt::say!(
                     "pso: {} candidates were sent again after a worker died or timed out",
@@ -372,14 +393,16 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             }
             t
         } else {
-            let Ok(t) = tune::run(
+            tune::run(
                 &config,
                 &problem,
                 "in-process",
-                &mut InProcess { problem: &problem },
+                &mut UntilStopped {
+                    evaluator: &mut InProcess { problem: &problem },
+                    stop: &stop,
+                },
                 &label,
-            );
-            t
+            )?
         };
         rt::show!(
             "{label} x {} iterations ({}): gbest {:.6} after {} episodes in {:.2} s ({:.0} episodes/s)\n",

@@ -127,10 +127,18 @@ impl<'a> Pipeline<'a> {
             if let Ok(supervisor::Waited::Exited) = child.wait(0, None)
                 && let Some(exit) = child.exit()
             {
+                // Plant and controller serve until stopped: one that left was stopped by
+                // someone else, between episodes (0) or in the middle of one (3).
+                let how = match exit.code() {
+                    Some(0) => "was stopped by a signal between episodes (exit code 0)".into(),
+                    Some(c) if c == i32::from(rt::EXIT_STOPPED_MID_RUN) => {
+                        "was stopped by a signal in the middle of an episode (exit code 3)".into()
+                    }
+                    _ => exit.describe(),
+                };
                 return Err(TunerError::Process(format!(
-                    "the pipeline's {} {}",
-                    child.name(),
-                    exit.describe()
+                    "the pipeline's {} {how}",
+                    child.name()
                 )));
             }
         }

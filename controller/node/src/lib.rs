@@ -372,7 +372,7 @@ pub fn run(
     if report.ended {
         // Off the topics it no longer reads: who is still subscribed says who still flies.
         drop((states, gains_topic));
-        if !bus.linger_while("monitor", stop)? && !stop.load(Ordering::Relaxed) {
+        if !bus.linger_while("monitor", bus::LINGER_NS, stop)? && !stop.load(Ordering::Relaxed) {
             rt::say!(
                 "controller: the monitor did not leave the bus after END_OF_RUN; leaving without it"
             );

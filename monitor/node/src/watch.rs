@@ -70,7 +70,10 @@ impl Watch {
             .last_state
             .is_none_or(|last| last.header.run_id != h.run_id);
         let current = self.run_id();
-        if s.is_end_of_run() && new_run {
+        // A plant stopped before its first period publishes only its END_OF_RUN, state 0 of its
+        // run: before any other run that is the whole record of one, not a foreign sample.
+        let whole_run = self.last_state.is_none() && h.seq == 0;
+        if s.is_end_of_run() && new_run && !whole_run {
             // Not this run's plant: ignored, so that it cannot end the watch.
             self.judge.flag(Corruption::ForeignEndOfRun, || {
                 format!("an END_OF_RUN of run {} during run {}", h.run_id, current)
@@ -538,6 +541,36 @@ mod tests {
         w.on_state(&end);
         assert!(kinds(&w).is_empty(), "{:?}", w.judge.reasons());
         assert!(w.ended);
+    }
+
+    #[test]
+    fn an_end_of_run_as_a_runs_only_state_ends_it_and_one_of_another_run_is_foreign() {
+        let stopped_end = |run_id: u64, seq: u64| {
+            let mut end = state(run_id, seq, seq);
+            end.header.flags |=
+                bus::payload::state_flags::END_OF_RUN | bus::payload::state_flags::STOPPED;
+            end
+        };
+        // A plant stopped before its first period: its END_OF_RUN is state 0 of its run.
+        let mut w = Watch::default();
+        w.on_state(&stopped_end(7, 0));
+        assert!(kinds(&w).is_empty(), "{:?}", w.judge.reasons());
+        assert!(w.ended);
+        // Another run's END_OF_RUN, state 0 or not, during a run does not end it.
+        for seq in [0, 5] {
+            let mut w = Watch::default();
+            for s in 0..3 {
+                w.on_state(&state(7, s, s));
+            }
+            w.on_state(&stopped_end(8, seq));
+            assert_eq!(kinds(&w), [Corruption::ForeignEndOfRun]);
+            assert!(!w.ended);
+        }
+        // Nor does one whose run this monitor never saw start.
+        let mut w = Watch::default();
+        w.on_state(&stopped_end(8, 5));
+        assert_eq!(kinds(&w), [Corruption::ForeignEndOfRun]);
+        assert!(!w.ended);
     }
 
     #[test]

@@ -135,7 +135,16 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
         )?;
         // Off the topic it no longer reads: who is still subscribed says who still flies.
         drop(commands);
-        if !bus.linger_while("monitor", stop)? && !stop.load(Ordering::Relaxed) {
+        if report.stopped_early {
+            // Stopped by a signal, it still stays a moment: its states, the END_OF_RUN that says
+            // it was stopped included, exist only while it does, and a monitor that had not
+            // looked yet (it drains every 10 ms, and may be descheduled) would find nothing and
+            // wait for a flight that is over. Not for long: the launcher that stops everything
+            // kills what has not left after its grace.
+            bus.linger_while("monitor", STOPPED_LINGER_NS, &AtomicBool::new(false))?;
+        } else if !bus.linger_while("monitor", bus::LINGER_NS, stop)?
+            && !stop.load(Ordering::Relaxed)
+        {
             rt::say!(
                 "plant: the monitor did not leave the bus after END_OF_RUN; leaving without it"
             );
@@ -161,10 +170,19 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
         total.loop_allocations += r.loop_allocations;
         total.stalls += r.stalls;
         total.longest_stall_ns = total.longest_stall_ns.max(r.longest_stall_ns);
+        // An episode cut short by a signal is not flown: the session ends there, and says so.
+        if r.stopped_early {
+            total.stopped_early = true;
+            break;
+        }
         total.episodes += 1;
     }
     Ok(total)
 }
+
+/// How long a plant stopped by a signal stays on the bus for the monitor: long beside the
+/// monitor's 10 ms drain, well within the launcher's grace (`supervisor::GRACE_NS`, 2 s).
+const STOPPED_LINGER_NS: u64 = 250_000_000;
 
 /// How often the controller's liveness is read from iceoryx2's node list.
 const WATCH_EVERY: Duration = Duration::from_millis(20);

@@ -14,9 +14,10 @@ static ALLOCATOR: rt::CountingAllocator = rt::CountingAllocator;
 
 /// The quadrotor plant: publishes its state every period and flies the controller's commands.
 ///
-/// Exit code: 0 when it flew its scenario to its end (a serving plant: until it was stopped),
-/// 3 when a signal stopped it before the end of the scenario it was flying, 2 for bad input, 1
-/// for an error (the bus, peers not ready or a signal while waiting for them, a lockstep stall).
+/// Exit code: 0 when it flew its scenario to its end (a serving plant: when it was stopped
+/// between episodes), 3 when a signal stopped it before the end of the scenario or episode it
+/// was flying, 2 for bad input, 1 for an error (the bus, peers not ready or a signal while
+/// waiting for them, a lockstep stall).
 #[derive(Parser)]
 #[command(name = "plant", version)]
 struct Cli {
@@ -120,7 +121,9 @@ fn summary(config: &PlantConfig, r: &node::PlantReport) -> String {
         r.warm_up_pings,
         r.loop_allocations,
         rt::peak_rss_bytes().unwrap_or(0) as f64 / 1e6,
-        if r.stopped_early {
+        if r.stopped_early && config.serve {
+            " (stopped by signal in the middle of an episode)"
+        } else if r.stopped_early {
             " (stopped by signal before the end of its scenario)"
         } else {
             ""
