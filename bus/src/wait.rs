@@ -237,15 +237,14 @@ pub struct WaitArgs {
     #[cfg_attr(feature = "clap", arg(long, default_value = "predictive"))]
     pub wait: WaitStrategy,
     /// Predictive wait: start spinning at most this long before the expected arrival, µs (the
-    /// lead is learnt from how late this process's wake-ups are, up to this; at most
-    /// [`MAX_LEAD_US`]).
+    /// lead is learnt from how late this process's wake-ups are, up to this; at most 1000).
     #[cfg_attr(
         feature = "clap",
         arg(long, default_value_t = 150, value_parser = clap::value_parser!(u64).range(0..=MAX_LEAD_US))
     )]
     pub spin_lead_us: u64,
     /// Predictive wait: spin until this long after the expected arrival, then block, µs (at
-    /// most [`MAX_LEAD_US`]).
+    /// most 1000).
     #[cfg_attr(
         feature = "clap",
         arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=MAX_LEAD_US))

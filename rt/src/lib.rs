@@ -13,7 +13,8 @@
 //!   cannot starve a CPU under SCHED_FIFO, and sleeps that wake early by what this machine's
 //!   wake-ups have been late and spin out the rest.
 //! - [`cpu_time_ns`]: this process's CPU time, to report CPU use.
-//! - [`stop_on_signals`]: the flag a process's loop polls to end cleanly on SIGINT or SIGTERM.
+//! - [`stop_on_signals`]: the flag a process's loop polls to end cleanly on SIGINT or SIGTERM
+//!   ([`stop_on_signals_or_die_on_the_second`]: and the second signal ends it at once).
 //! - [`set_parent_death_signal`] and [`parent_pid`]: a child process that ends with its parent.
 //! - [`IoError`]: an I/O error with what was being done, the `Io` case of the processes' errors.
 //!
@@ -39,6 +40,7 @@ pub use counting_alloc::{CountingAllocator, allocations};
 pub use io_error::IoError;
 pub use loop_process::{
     Closing, EXIT_STOPPED_MID_RUN, enter_loop, loop_process_main, stop_on_signals,
+    stop_on_signals_or_die_on_the_second,
 };
 pub use process::{parent_death_signal, parent_pid, peak_rss_bytes, set_parent_death_signal};
 pub use sched::{

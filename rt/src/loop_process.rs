@@ -74,6 +74,21 @@ pub fn loop_process_main<C, E: std::fmt::Display>(
     }
 }
 
+/// [`stop_on_signals`], for a process whose waits do not all look at the flag (the tuner, inside
+/// a swarm): the second SIGINT or SIGTERM ends the process as the signal would by default, so
+/// that a user is never left without a way out but SIGKILL.
+pub fn stop_on_signals_or_die_on_the_second() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::Arc;
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // Registered before the flag's own handler: it acts only once the flag is set.
+        signal_hook::flag::register_conditional_default(signal, Arc::clone(&stop))
+            .expect("a signal handler");
+        signal_hook::flag::register(signal, Arc::clone(&stop)).expect("a signal handler");
+    }
+    stop
+}
+
 /// A flag set by SIGINT or SIGTERM: a process's loops poll it and end through their own
 /// teardown (leaving the bus, writing their files) instead of dying mid-period.
 pub fn stop_on_signals() -> std::sync::Arc<std::sync::atomic::AtomicBool> {

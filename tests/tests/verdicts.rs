@@ -426,14 +426,14 @@ fn a_serving_plant_stopped_mid_episode_exits_3_and_says_so() {
     );
 }
 
-/// A plant stopped by a signal stays on the bus until the monitor has its samples: a monitor
-/// that had not looked yet (it drains every 10 ms, and may be descheduled) judges the flight
-/// `incomplete` (9) at once. Before, a plant stopped in its first periods left at once: the
-/// monitor found nothing, waited, and the launch failed after 10 s naming the monitor (a
-/// hostile tester, busy machine: 6 of 27 stops in the first 12 ms). Here the monitor is frozen
-/// across the stop, so that it has not looked.
+/// A plant stopped by a signal stays on the bus (at most 250 ms) until the monitor has read its
+/// samples: a monitor that had not read them yet (it drains every 10 ms, and may be
+/// descheduled) judges the flight `incomplete` (9). Before, the plant left at once: the monitor
+/// found nothing, waited for a flight that was over, and the launch failed after 10 s naming
+/// the monitor (a hostile tester, busy machine: 6 of 27 stops in the first 12 ms). Here the
+/// monitor is frozen across the stop, so that it has not read the END_OF_RUN.
 #[test]
-fn a_plant_stopped_before_the_monitor_looked_is_judged_incomplete_at_once() {
+fn a_stopped_plant_stays_until_the_monitor_has_read_its_end() {
     let domain = unique_domain("earlystop");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
@@ -725,7 +725,8 @@ fn a_flight_cut_short_from_outside_the_launch_is_incomplete() {
         "stopped at {stopped_at} s"
     );
     assert!(stderr(&o).contains("Incomplete"), "{}", stderr(&o));
-    // The plant's exit code 3 does not stand in for the monitor's verdict on the flight.
+    // The plant said it was stopped; its exit code (3) did not stand in for the monitor's
+    // verdict (9, above).
     let log = std::fs::read_to_string(out.join("plant.log")).unwrap();
     assert!(
         log.contains("(stopped by signal before the end of its scenario)"),

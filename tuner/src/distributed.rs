@@ -293,6 +293,8 @@ impl Workers {
                     let alive = ids.contains(&w.id);
                     if alive && !w.alive {
                         self.joined_at_ns = now;
+                        // Back under its id: a new process, silent or not as it will answer.
+                        w.silent = false;
                     }
                     w.alive = alive;
                 }

@@ -17,7 +17,7 @@ pub enum TunerError {
     #[error("{0}")]
     Process(String),
     /// SIGINT or SIGTERM before the tuning's end (exit code 130).
-    #[error("stopped by a signal before the tuning's end; nothing written")]
+    #[error("stopped by a signal before the tuning's end; the tuning in progress is not written")]
     Interrupted,
 }
 

@@ -337,10 +337,16 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     // by SIGKILL leaves them to the next user of the domain (docs/reliability.md).
     let _own_domain = (!shared).then(|| OwnDomain(domain.clone()));
     // From here SIGINT and SIGTERM end the tuning at its next swarm, through the teardown above
-    // and the evaluators' own (their processes stopped), with exit code 130.
-    let stop = rt::stop_on_signals();
+    // and the evaluators' own (their processes stopped), with exit code 130. A swarm's own waits
+    // (frozen workers, a pipeline episode) do not look at the flag: a second signal ends the
+    // tuner at once.
+    let stop = rt::stop_on_signals_or_die_on_the_second();
+    let stopped = || stop.load(std::sync::atomic::Ordering::Relaxed);
     let mut runs = Vec::new();
     for &particles in &sizes {
+        if stopped() {
+            return Err(TunerError::Interrupted);
+        }
         let config = args.swarm.config(particles);
         let label = format!("{} particles", particles);
         let tuning = if args.via == Via::Pipeline {
@@ -422,6 +428,9 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         tune::write(&run_dir, &problem, &tuning)?;
         rt::show!("{}", tune::gains_table(&problem, &tuning, &paper));
         runs.push(tuning);
+    }
+    if stopped() {
+        return Err(TunerError::Interrupted);
     }
     if args.publish {
         let best = runs

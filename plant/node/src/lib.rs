@@ -141,7 +141,12 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
             // looked yet (it drains every 10 ms, and may be descheduled) would find nothing and
             // wait for a flight that is over. Not for long: the launcher that stops everything
             // kills what has not left after its grace.
-            bus.linger_while("monitor", STOPPED_LINGER_NS, &AtomicBool::new(false))?;
+            // Best effort: a failing node list must not turn the stopped run's exit (3) into
+            // an error.
+            let never = AtomicBool::new(false);
+            if let Err(e) = bus.linger_while("monitor", STOPPED_LINGER_NS, &never) {
+                rt::say!("plant: warning: not waiting for the monitor: {e}");
+            }
         } else if !bus.linger_while("monitor", bus::LINGER_NS, stop)?
             && !stop.load(Ordering::Relaxed)
         {
@@ -181,7 +186,8 @@ pub fn run(config: &PlantConfig, stop: &AtomicBool) -> Result<PlantReport, Plant
 }
 
 /// How long a plant stopped by a signal stays on the bus for the monitor: long beside the
-/// monitor's 10 ms drain, well within the launcher's grace (`supervisor::GRACE_NS`, 2 s).
+/// monitor's 10 ms drain, short beside the 2 s grace of a launcher that stops every process
+/// (`supervisor::GRACE_NS`) while a frozen monitor holds the plant.
 const STOPPED_LINGER_NS: u64 = 250_000_000;
 
 /// How often the controller's liveness is read from iceoryx2's node list.
