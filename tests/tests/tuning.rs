@@ -2,7 +2,7 @@
 //! processes all give the same result for a seed; tuned gains reach a flying controller.
 
 use std::io::{BufRead, BufReader};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use bus::payload::GainsSample;
@@ -65,11 +65,74 @@ fn workers_give_the_in_process_result_bit_for_bit() {
     assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
 }
 
+/// `tuner pso` with `args` twice: undisturbed into `dir/reference`, then with two workers on
+/// `domain` into `dir/disturbed`, sending `signal` to one of the workers once its log says
+/// `iteration {at}/` (and SIGCONT once it ended, in case `signal` froze it).
+struct Disturbed {
+    reference: PathBuf,
+    disturbed: PathBuf,
+    status: std::process::ExitStatus,
+    said: String,
+    lines: Vec<String>,
+}
+
+fn disturb_a_worker(dir: &Path, domain: &str, args: &[&str], at: u32, signal: i32) -> Disturbed {
+    let mut p = Processes::default();
+    let reference = dir.join("reference");
+    let mut undisturbed: Vec<&str> = args.to_vec();
+    undisturbed.extend(["--out", reference.to_str().unwrap()]);
+    p.spawn("reference", &mut tuner(&undisturbed));
+    assert!(p.output("reference", TIMEOUT).status.success());
+
+    let disturbed = dir.join("disturbed");
+    let mut with_workers: Vec<&str> = args.to_vec();
+    with_workers.extend([
+        "--workers",
+        "2",
+        "--domain",
+        domain,
+        "--out",
+        disturbed.to_str().unwrap(),
+    ]);
+    let mut group = Processes::default();
+    let pid = group.spawn("tuner", &mut tuner(&with_workers));
+    let mark = format!("iteration {at}/");
+    let mut lines = Vec::new();
+    let mut victim = None;
+    for line in BufReader::new(group.stderr("tuner")).lines() {
+        let line = line.unwrap();
+        if victim.is_none() && line.contains(&mark) {
+            let workers = pids_with(&["worker", domain]);
+            assert_eq!(workers.len(), 2, "two workers run for tuner {pid}");
+            // SAFETY: signalling a process this test started (through the tuner).
+            assert_eq!(unsafe { libc::kill(workers[0] as i32, signal) }, 0);
+            victim = Some(workers[0]);
+        }
+        lines.push(line);
+    }
+    let status = group.wait("tuner", TIMEOUT);
+    if let Some(v) = victim {
+        // SAFETY: as above; the worker may be gone already.
+        unsafe { libc::kill(v as i32, libc::SIGCONT) };
+    }
+    let said = lines.join("\n");
+    assert!(
+        victim.is_some(),
+        "the run never reached iteration {at}: {said}"
+    );
+    Disturbed {
+        reference,
+        disturbed,
+        status,
+        said,
+        lines,
+    }
+}
+
 #[test]
 fn a_worker_killed_mid_run_costs_only_time() {
     let dir = tempfile::tempdir().unwrap();
     let domain = unique_domain("killworker");
-    let mut p = Processes::default();
     let args = [
         "pso",
         "--particles",
@@ -81,54 +144,17 @@ fn a_worker_killed_mid_run_costs_only_time() {
         "--worker-timeout",
         "2",
     ];
-    let reference = dir.path().join("reference");
-    let mut undisturbed: Vec<&str> = args.to_vec();
-    undisturbed.extend(["--out", reference.to_str().unwrap()]);
-    p.spawn("reference", &mut tuner(&undisturbed));
-    assert!(p.output("reference", TIMEOUT).status.success());
-
-    let killed = dir.path().join("killed");
-    let mut with_workers: Vec<&str> = args.to_vec();
-    with_workers.extend([
-        "--workers",
-        "2",
-        "--domain",
-        &domain,
-        "--out",
-        killed.to_str().unwrap(),
-    ]);
-    let mut group = Processes::default();
-    let pid = group.spawn("tuner", &mut tuner(&with_workers));
-    let log = BufReader::new(group.stderr("tuner"));
-    let mut lines = Vec::new();
-    let mut victim = None;
-    for line in log.lines() {
-        let line = line.unwrap();
-        // Mid-run: once the third iteration is done, SIGKILL one of the two workers.
-        if victim.is_none() && line.contains("iteration 3/") {
-            let workers = pids_with(&["worker", &domain]);
-            assert_eq!(workers.len(), 2, "two workers run for tuner {pid}");
-            // SAFETY: signalling a process this test started (through the tuner).
-            assert_eq!(unsafe { libc::kill(workers[0] as i32, libc::SIGKILL) }, 0);
-            victim = Some(workers[0]);
-        }
-        lines.push(line);
-    }
-    let status = group.wait("tuner", TIMEOUT);
-    assert!(status.success(), "{}", lines.join("\n"));
+    // Mid-run: once the third iteration is done, SIGKILL one of the two workers.
+    let d = disturb_a_worker(dir.path(), &domain, &args, 3, libc::SIGKILL);
+    assert!(d.status.success(), "{}", d.said);
     assert!(
-        victim.is_some(),
-        "the run never reached iteration 3: {}",
-        lines.join("\n")
-    );
-    assert!(
-        lines.iter().any(|l| l.contains("were sent again")),
+        d.lines.iter().any(|l| l.contains("were sent again")),
         "{}",
-        lines.join("\n")
+        d.said
     );
     assert_eq!(
-        result(&reference),
-        result(&killed),
+        result(&d.reference),
+        result(&d.disturbed),
         "the same seed gives the same result"
     );
     assert_eq!(processes_on(&domain), Vec::<String>::new());
@@ -434,9 +460,8 @@ fn a_stopped_tuning_leaves_nothing_and_exits_130() {
 fn a_frozen_worker_is_left_out_until_it_answers() {
     let dir = tempfile::tempdir().unwrap();
     let domain = unique_domain("frozenworker");
-    let mut p = Processes::default();
     let particles = 8;
-    let common = [
+    let args = [
         "pso",
         "--particles",
         "8",
@@ -447,46 +472,11 @@ fn a_frozen_worker_is_left_out_until_it_answers() {
         "--worker-timeout",
         "1",
     ];
-    let reference = dir.path().join("reference");
-    let mut undisturbed: Vec<&str> = common.to_vec();
-    undisturbed.extend(["--out", reference.to_str().unwrap()]);
-    p.spawn("reference", &mut tuner(&undisturbed));
-    assert!(p.output("reference", TIMEOUT).status.success());
-
-    let frozen = dir.path().join("frozen");
-    let mut with_workers: Vec<&str> = common.to_vec();
-    with_workers.extend([
-        "--workers",
-        "2",
-        "--domain",
-        &domain,
-        "--out",
-        frozen.to_str().unwrap(),
-    ]);
-    let mut group = Processes::default();
-    group.spawn("tuner", &mut tuner(&with_workers));
-    let mut lines = Vec::new();
-    let mut victim = None;
-    for line in BufReader::new(group.stderr("tuner")).lines() {
-        let line = line.unwrap();
-        if victim.is_none() && line.contains("iteration 2/") {
-            let workers = pids_with(&["worker", &domain]);
-            assert_eq!(workers.len(), 2, "two workers");
-            // SAFETY: signalling a process this test started (through the tuner).
-            assert_eq!(unsafe { libc::kill(workers[0] as i32, libc::SIGSTOP) }, 0);
-            victim = Some(workers[0]);
-        }
-        lines.push(line);
-    }
-    let status = group.wait("tuner", TIMEOUT);
-    if let Some(v) = victim {
-        // SAFETY: as above; the tuner may have killed it already.
-        unsafe { libc::kill(v as i32, libc::SIGCONT) };
-    }
-    let said = lines.join("\n");
-    assert!(status.success(), "{said}");
-    assert!(victim.is_some(), "never reached iteration 2: {said}");
-    let resent: u64 = lines
+    let d = disturb_a_worker(dir.path(), &domain, &args, 2, libc::SIGSTOP);
+    let said = &d.said;
+    assert!(d.status.success(), "{said}");
+    let resent: u64 = d
+        .lines
         .iter()
         .find_map(|l| {
             l.strip_prefix("pso: ")?
@@ -500,7 +490,11 @@ fn a_frozen_worker_is_left_out_until_it_answers() {
         (1..=particles).contains(&resent),
         "{resent} candidates sent again for a worker frozen over 10 swarms of {particles}: {said}"
     );
-    assert_eq!(result(&reference), result(&frozen), "the same result");
+    assert_eq!(
+        result(&d.reference),
+        result(&d.disturbed),
+        "the same result"
+    );
     assert_eq!(processes_on(&domain), Vec::<String>::new());
     assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
 }

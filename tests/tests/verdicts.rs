@@ -49,6 +49,20 @@ fn launch_until(p: &mut Processes, domain: &str, out: &Path, args: &[&str], sim_
     }
 }
 
+/// The launch in `p` once it ended, judged as a flight whose plant was stopped from outside:
+/// exit 9 (`incomplete`), ended by `plant_stopped`; its output and summary.
+fn launch_judged_plant_stopped(
+    p: &mut Processes,
+    out: &Path,
+) -> (std::process::Output, serde_json::Value) {
+    let o = p.output("launch", LAUNCH_TIMEOUT);
+    assert_eq!(o.status.code(), Some(9), "{}", stderr(&o));
+    let s = summary(out);
+    assert_eq!(s["ended_by"], "plant_stopped", "{}", s["reasons"]);
+    assert_eq!(s["reasons"][0]["kind"], "incomplete", "{}", s["reasons"]);
+    (o, s)
+}
+
 /// The pid of `process` flying on `domain`.
 fn pid_of(process: &str, domain: &str) -> u32 {
     let pids = pids_with(&["--domain", domain])
@@ -458,11 +472,7 @@ fn a_stopped_plant_stays_until_the_monitor_has_read_its_end() {
     }
     drop((states, observer));
     signal(monitor, Signal::CONT);
-    let o = p.output("launch", LAUNCH_TIMEOUT);
-    assert_eq!(o.status.code(), Some(9), "{}", stderr(&o));
-    let s = summary(&out);
-    assert_eq!(s["ended_by"], "plant_stopped", "{}", s["reasons"]);
-    assert_eq!(s["reasons"][0]["kind"], "incomplete", "{}", s["reasons"]);
+    let (_, s) = launch_judged_plant_stopped(&mut p, &out);
     assert_eq!(s["lost"], 0, "{s}");
 }
 
@@ -714,11 +724,7 @@ fn a_flight_cut_short_from_outside_the_launch_is_incomplete() {
     let mut p = Processes::default();
     launch_until(&mut p, &domain, &out, &["--duration", "10"], 1.0);
     signal(pid_of("plant", &domain), Signal::TERM);
-    let o = p.output("launch", LAUNCH_TIMEOUT);
-    assert_eq!(o.status.code(), Some(9), "{}", stderr(&o));
-    let s = summary(&out);
-    assert_eq!(s["reasons"][0]["kind"], "incomplete", "{}", s["reasons"]);
-    assert_eq!(s["ended_by"], "plant_stopped");
+    let (o, s) = launch_judged_plant_stopped(&mut p, &out);
     let stopped_at = s["sim_time_s"].as_f64().unwrap();
     assert!(
         (1.0..9.0).contains(&stopped_at),
