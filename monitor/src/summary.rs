@@ -56,7 +56,8 @@ pub struct Summary {
     /// `realtime` or `lockstep`.
     pub mode: String,
     /// `end_of_run` when the plant finished the scenario, `plant_stopped` when the plant was
-    /// stopped before its end, `signal` when the monitor was stopped.
+    /// stopped before its end, `plant_left` when the plant left the bus before its END_OF_RUN
+    /// was read (without faults injected), `signal` when the monitor was stopped.
     pub ended_by: String,
     /// `clean`, or `corrupted` for the `reasons` (`docs/reliability.md`).
     pub verdict: String,

@@ -118,14 +118,18 @@ impl Judge {
     /// Judges how the watch ended: only the plant's own END_OF_RUN at the end of its run is a
     /// whole flight.
     pub fn check_ending(&mut self, ended_by: &str, sim_time_s: f64) {
-        let why = match ended_by {
+        let cut_short =
+            |who: &str| format!("{who} at t = {sim_time_s:.3} s, before the end of the run");
+        let detail = match ended_by {
             "end_of_run" => return,
-            "plant_stopped" => "the plant was stopped",
-            _ => "the monitor was stopped",
+            "plant_stopped" => cut_short("the plant was stopped"),
+            "plant_left" => format!(
+                "the plant left the bus after t = {sim_time_s:.3} s without an END_OF_RUN the \
+                 monitor could read (killed, or gone while the monitor could not read)"
+            ),
+            _ => cut_short("the monitor was stopped"),
         };
-        self.flag(Corruption::Incomplete, || {
-            format!("{why} at t = {sim_time_s:.3} s, before the end of the run")
-        });
+        self.flag(Corruption::Incomplete, || detail);
     }
 
     /// Judges the record: samples lost on the way (gaps in the reader's sequence numbers), samples

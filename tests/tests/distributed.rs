@@ -19,7 +19,7 @@ use std::process::{Child, ChildStdin, Command, ExitStatus, Output, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use bus::payload::{mode, state_flags};
+use bus::payload::{loop_flags, mode, state_flags};
 use bus::{Bus, Depth, Domain, Inbox, StateSample};
 use quadloop_tests::{Processes, TestDomain, binary, pids_with, stderr, unique_domain};
 
@@ -619,6 +619,10 @@ struct Observer {
     ended: bool,
     /// The period deadline of the last FAILSAFE state read.
     last_failsafe_ns: Option<u64>,
+    /// The deadline of the last period whose command came in time, as the next state says.
+    last_fresh_ns: Option<u64>,
+    /// The period deadlines of the last three states read, the newest last.
+    recent_ns: [u64; 3],
     _bus: Bus,
 }
 
@@ -630,6 +634,8 @@ impl Observer {
             last: None,
             ended: false,
             last_failsafe_ns: None,
+            last_fresh_ns: None,
+            recent_ns: [0; 3],
             _bus: bus,
         }
     }
@@ -709,6 +715,10 @@ impl Observer {
         if h.mode == mode::FAILSAFE {
             self.last_failsafe_ns = Some(period_ns);
         }
+        if h.loop_figures.flags & loop_flags::COMMAND_IN_TIME != 0 {
+            self.last_fresh_ns = self.last.map(|p| p.header.deadline_ns);
+        }
+        self.recent_ns = [self.recent_ns[1], self.recent_ns[2], period_ns];
         self.last = Some(s);
         period_ns
     }
@@ -800,10 +810,15 @@ impl LinkedFlight {
     }
 }
 
-/// One cut: FAILSAFE after the cut, NORMAL after the restore, in ns.
+/// One cut, in ns after the plant's last command in time: the period that entered FAILSAFE (the
+/// state after it is the first to show it) and the period served before that one; and the last
+/// command after the cut was asked for (commands on their way still arrive, later on a loaded
+/// machine), and NORMAL after the restore.
 #[derive(Debug, Clone, Copy)]
 struct Cut {
-    failsafe_after_ns: u64,
+    entered_after_fresh_ns: u64,
+    before_entry_after_fresh_ns: u64,
+    last_fresh_after_cut_ns: i64,
     normal_after_ns: u64,
 }
 
@@ -820,21 +835,25 @@ fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
     let mut results = Vec::new();
     for &cut_s in cuts_s {
         let down = cutter.set(false);
-        let failsafe = f
-            .observer
+        f.observer
             .failsafe_after(down, "no FAILSAFE within 5 s of the cut");
+        let fresh = f.observer.last_fresh_ns.expect("commands before the cut");
+        let [before_entry, entered, _shown] = f.observer.recent_ns;
         f.observer.pump(down + (cut_s * 1e9) as u64);
         let up = cutter.set(true);
         let normal = f
             .observer
             .normal_after(up, "not NORMAL within 10 s of the restore");
         let cut = Cut {
-            failsafe_after_ns: failsafe - down,
+            entered_after_fresh_ns: entered - fresh,
+            before_entry_after_fresh_ns: before_entry - fresh,
+            last_fresh_after_cut_ns: fresh as i64 - down as i64,
             normal_after_ns: normal - up,
         };
         eprintln!(
-            "{test}: cut {cut_s} s: FAILSAFE after {:.1} ms, NORMAL {:.0} ms after the restore",
-            cut.failsafe_after_ns as f64 / 1e6,
+            "{test}: cut {cut_s} s: last command {:.1} ms after the cut, FAILSAFE entered {:.1} ms after it, NORMAL {:.0} ms after the restore",
+            cut.last_fresh_after_cut_ns as f64 / 1e6,
+            cut.entered_after_fresh_ns as f64 / 1e6,
             cut.normal_after_ns as f64 / 1e6
         );
         results.push(cut);
@@ -845,10 +864,18 @@ fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
     results
 }
 
+/// The watchdog's law, on the periods' deadlines: FAILSAFE is entered in the first period served
+/// more than the timeout after the last command in time, whatever periods a loaded plant skipped,
+/// and with none skipped one period after the timeout. The cut took within 100 ms of being asked
+/// for (`ip` and the bridges scheduled late); NORMAL within 2 s of the restore.
 fn assert_cuts(cuts: &[Cut]) {
-    let bound = COMMAND_TIMEOUT_NS + 2 * PERIOD_NS;
     for c in cuts {
-        assert!(c.failsafe_after_ns <= bound, "{cuts:?}");
+        assert!(c.entered_after_fresh_ns > COMMAND_TIMEOUT_NS, "{cuts:?}");
+        assert!(
+            c.before_entry_after_fresh_ns <= COMMAND_TIMEOUT_NS,
+            "{cuts:?}"
+        );
+        assert!(c.last_fresh_after_cut_ns <= 100_000_000, "{cuts:?}");
         assert!(c.normal_after_ns <= 2_000_000_000, "{cuts:?}");
     }
 }
@@ -873,12 +900,12 @@ fn twenty_link_cuts_in_a_row() {
     }
     assert_eq!(cuts.len(), 20);
     let ms = |v: Vec<u64>| -> Vec<f64> { v.into_iter().map(|n| n as f64 / 1e6).collect() };
-    let mut f: Vec<f64> = ms(cuts.iter().map(|c| c.failsafe_after_ns).collect());
+    let mut f: Vec<f64> = ms(cuts.iter().map(|c| c.entered_after_fresh_ns).collect());
     let mut n: Vec<f64> = ms(cuts.iter().map(|c| c.normal_after_ns).collect());
     f.sort_by(f64::total_cmp);
     n.sort_by(f64::total_cmp);
     eprintln!(
-        "20 cuts: FAILSAFE after median {:.1} max {:.1} ms; NORMAL after the restore median {:.0} max {:.0} ms",
+        "20 cuts: FAILSAFE entered after the last command median {:.1} max {:.1} ms; NORMAL after the restore median {:.0} max {:.0} ms",
         f[10], f[19], n[10], n[19]
     );
     assert_cuts(&cuts);

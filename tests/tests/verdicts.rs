@@ -15,14 +15,20 @@ use quadloop_tests::{
 use supervisor::Signal;
 
 /// Starts `launch` with `args` on `domain` into `out`, and returns once the plant's states reach
-/// `sim_time_s` (read off the bus by an observer of our own).
+/// `sim_time_s`.
 fn launch_until(p: &mut Processes, domain: &str, out: &Path, args: &[&str], sim_time_s: f64) {
     let mut all = vec!["--domain", domain, "--out", out.to_str().unwrap()];
     all.extend_from_slice(args);
     p.spawn("launch", &mut launch(&all));
+    await_sim_time(domain, sim_time_s);
+}
+
+/// Returns once the plant's states on `domain` reach `sim_time_s` (read off the bus by an
+/// observer of our own), within 60 s.
+fn await_sim_time(domain: &str, sim_time_s: f64) {
     let d = Domain::new(domain).unwrap();
     let deadline = rt::now_ns() + 60_000_000_000;
-    // The observer joins once the launch has taken the domain (its processes are on the bus).
+    // The observer joins once the plant is on the bus (a launch has taken the domain).
     let bus = loop {
         assert!(rt::now_ns() < deadline, "the flight never started");
         if bus::cleanup::alive_node_names(&d)
@@ -599,6 +605,72 @@ fn a_monitor_started_mid_flight_says_its_record_lacks_the_start() {
         detail.contains("the monitor did not see the flight from its start"),
         "{detail}"
     );
+}
+
+/// A plant killed under a monitor started by hand (no launch to stop it): the monitor sees the
+/// plant's node gone without an END_OF_RUN read and ends by itself, `incomplete` (9), ended by
+/// `plant_left`, its files written. Before, it waited for that END_OF_RUN until stopped; so did
+/// a monitor frozen (a hostile tester's SIGSTOP) until a stopped plant had left the bus, and
+/// the launch failed 10 s later naming the monitor.
+#[test]
+fn a_monitor_whose_plant_left_without_its_end_says_so_and_ends() {
+    use std::process::{Command, Stdio};
+    let domain = unique_domain("plantleft");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut p = Processes::default();
+    p.spawn(
+        "monitor",
+        Command::new(binary("monitor"))
+            .args(["--domain", &domain, "--status-every", "0", "--out"])
+            .arg(&out)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    p.spawn("controller", &mut controller_on(&domain));
+    let plant = p.spawn(
+        "plant",
+        Command::new(binary("plant"))
+            .args(["--domain", &domain, "--await-monitor", "--duration", "30"])
+            .stdin(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    await_sim_time(&domain, 1.0);
+    signal(plant, Signal::KILL);
+    let m = p.output("monitor", Duration::from_secs(60));
+    let incomplete = monitor::verdict::Corruption::Incomplete;
+    assert_eq!(
+        m.status.code(),
+        Some(i32::from(incomplete.exit_code())),
+        "{}",
+        stderr(&m)
+    );
+    let s = summary(&out);
+    assert_eq!(s["ended_by"], "plant_left", "{}", s["reasons"]);
+    assert_eq!(
+        s["reasons"].as_array().unwrap().len(),
+        1,
+        "{}",
+        s["reasons"]
+    );
+    assert_eq!(s["reasons"][0]["kind"], "incomplete");
+    let detail = s["reasons"][0]["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("the plant left the bus after t = "),
+        "{detail}"
+    );
+    assert!(
+        s["sim_time_s"].as_f64().unwrap() >= 1.0,
+        "{}",
+        s["sim_time_s"]
+    );
+    let died = s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|e| e["kind"] == "process_died" && e["process"] == "plant");
+    assert!(died, "{}", s["events"]);
 }
 
 #[test]

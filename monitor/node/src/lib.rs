@@ -69,7 +69,8 @@ fn file_set(out: &Path) -> PathBuf {
         .expect("a free name")
 }
 
-/// Watches `config.domain` until the plant's END_OF_RUN or `stop`, then writes `summary.json`,
+/// Watches `config.domain` until the plant's END_OF_RUN, the plant leaving without one (unless
+/// faults are injected), or `stop`, then writes `summary.json`,
 /// `summary.txt`, `latency.hgrm` (and the other `.hgrm` files), `flight.mcap` and/or
 /// `samples.csv` (`config.record`) and the plots into `config.out_dir` (or a new file set under
 /// it, see [`file_set`]); with `config.foxglove`, serves the flight live meanwhile.
@@ -109,6 +110,7 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     watch.look_at(&watcher);
     // A command taken before its state arrived waits here.
     let mut held_command: Option<CommandSample> = None;
+    let mut plant_left = false;
     let mut next_status = config
         .status_every
         .map(|d| rt::now_ns() + d.as_nanos() as u64);
@@ -158,6 +160,11 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
                 "end_of_run"
             };
         }
+        // Seen gone at the last look, and drained once since: what it published is read.
+        if plant_left {
+            break "plant_left";
+        }
+        plant_left = watch.plant_left();
         if let (Some(due), Some(every)) = (next_status, config.status_every)
             && rt::now_ns() >= due
         {

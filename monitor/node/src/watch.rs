@@ -48,6 +48,7 @@ pub(crate) struct Watch {
 
 /// The processes whose deaths and restarts the monitor records.
 pub(crate) const WATCHED: [&str; 2] = ["plant", "controller"];
+const PLANT: usize = 0;
 /// Position error under which tracking counts as recovered, m.
 const RECOVERED_M: f64 = 0.1;
 
@@ -316,6 +317,14 @@ impl Watch {
             }
             self.processes[i] = now;
         }
+    }
+
+    /// Whether the plant left the bus (no live node at the last look, after one was seen or
+    /// died) before its END_OF_RUN was read: killed, or gone while this monitor could not read.
+    /// Without faults injected no plant is started again, and nothing else would end the watch.
+    pub(crate) fn plant_left(&self) -> bool {
+        let (alive, departures) = self.processes[PLANT];
+        !self.ended && !self.judge.expect_faults && alive == 0 && departures > 0
     }
 
     /// Whether `c` answers a state already seen (or one that will never come: an older tick or
