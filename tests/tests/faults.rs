@@ -8,7 +8,9 @@ use std::time::Duration;
 
 use bus::payload::mode;
 use bus::{Bus, CommandSample, Depth, Domain, StateSample};
-use quadloop_tests::chaos::{Fault, Target, TrialConfig, TrialResult, passing_trial};
+use quadloop_tests::chaos::{
+    Fault, RECOVER_WITHIN_S, Target, TrialConfig, TrialResult, passing_trial,
+};
 use quadloop_tests::{Processes, binary, controller_on, unique_domain};
 
 const DELAY_S: f64 = 0.5;
@@ -16,15 +18,12 @@ const PERIOD_S: f64 = 0.002;
 /// The plant's default `--command-timeout-ms`.
 const COMMAND_TIMEOUT_S: f64 = 0.25;
 
-/// Tracking must be back within this long after a restart ("normal again, tracking within 2 s").
-const RECOVERY_S: f64 = 2.0;
-
 /// A trial with `faults` faults, the first 2 s into the flight, then one every 2.5 s: the restart
 /// 0.5 s after a fault and the whole recovery window before the next (with 1.5 s, a recovery of
 /// 1.01 s on a loaded machine was cut short by the next kill).
 fn trial(name: &str, target: Target, fault: Fault, faults: u32) -> TrialResult {
     let label = format!("{} {:?} x{faults}", target.name(), fault);
-    let every_s = DELAY_S + RECOVERY_S;
+    let every_s = DELAY_S + RECOVER_WITHIN_S;
     let r = passing_trial(name, target, &label, |one_kill| TrialConfig {
         fault,
         delay_s: DELAY_S,
@@ -286,4 +285,25 @@ fn every_file_of_a_domain_is_its_owners_alone() {
         })
         .collect();
     assert!(open.is_empty(), "readable or writable by others: {open:#?}");
+}
+
+/// Bad settings stop `quadloop-chaos` before any trial: exit 2, the field named.
+#[test]
+fn the_chaos_runner_refuses_bad_settings_naming_the_field() {
+    for (args, field) in [
+        (&["--recover-within-s", "0"][..], "--recover-within-s"),
+        (&["--recover-within-s", "nan"][..], "--recover-within-s"),
+        (&["--hold-ms", "500"][..], "--hold-ms"),
+        (&["--duration", "1"][..], "--duration"),
+    ] {
+        let o = std::process::Command::new(binary("quadloop-chaos"))
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(&format!("{field} must be")), "{args:?}: {err}");
+        assert!(!err.contains("chaos: trial"), "{args:?}: {err}");
+    }
 }

@@ -34,6 +34,10 @@ struct Cli {
     /// With --signal STOP: how long the process stays frozen, ms (instead of --delay).
     #[arg(long, conflicts_with = "delay")]
     hold_ms: Option<f64>,
+    /// Tracking (error under 0.1 m, NORMAL) must be back within this long of each restart or
+    /// thaw, simulated s: a longer freeze leaves a larger error to close.
+    #[arg(long, default_value_t = chaos::RECOVER_WITHIN_S)]
+    recover_within_s: f64,
     /// Flight length, s.
     #[arg(long, default_value_t = 8.0)]
     duration: f64,
@@ -78,6 +82,11 @@ fn main() -> ExitCode {
             "a finite number of seconds >= 5",
             cli.duration.is_finite() && cli.duration >= 5.0,
         ),
+        (
+            "--recover-within-s",
+            "a finite number of seconds > 0",
+            cli.recover_within_s.is_finite() && cli.recover_within_s > 0.0,
+        ),
         ("--faults", "at least 1", cli.faults >= 1),
         ("--trials", "at least 1", cli.trials >= 1),
     ]
@@ -110,6 +119,7 @@ fn main() -> ExitCode {
             fault_every_s: 1.0 + delay_s,
             // Two launches 0-50 ms apart (drawn only for them, so that the other faults' seeds
             // draw what they always did).
+            recover_within_s: cli.recover_within_s,
             stagger_s: if target == Target::DoubleLaunch {
                 rng.random::<f64>() * 0.05
             } else {

@@ -57,13 +57,11 @@ pub(super) fn judge(
                 .filter(|(_, m)| *m == mode::NORMAL)
                 .count();
             result.checks.push(Check::judged(
-                "normal again, tracking within 2 s",
-                back >= config.faults as usize
-                    && seen.recovered_at_s.len() >= config.faults as usize
-                    && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
+                "normal again, tracking in time",
+                back >= config.faults as usize && recovered_in_time(config, seen),
                 format!(
-                    "{back} returns to normal, recovered after {:?} s",
-                    seen.recovered_at_s
+                    "{back} returns to normal, recovered after {:?} s (bound {} s)",
+                    seen.recovered_at_s, config.recover_within_s
                 ),
             ));
         }
@@ -209,10 +207,12 @@ fn judge_stall(
         format!("{runs} runs, ended by {ended}, final error {final_error:.3} m"),
     ));
     result.checks.push(Check::judged(
-        "normal again, tracking within 2 s of the thaw",
-        seen.recovered_at_s.len() >= config.faults as usize
-            && seen.recovered_at_s.iter().all(|&t| t <= 2.0),
-        format!("recovered after {:?} s", seen.recovered_at_s),
+        "normal again, tracking in time after the thaw",
+        recovered_in_time(config, seen),
+        format!(
+            "recovered after {:?} s (bound {} s)",
+            seen.recovered_at_s, config.recover_within_s
+        ),
     ));
     let log = std::fs::read_to_string(config.dir.join("controller.log")).unwrap_or_default();
     let said = log.matches("no fresh state").count();
@@ -225,6 +225,15 @@ fn judge_stall(
             seen.commands_while_plant_gone, config.faults
         ),
     ));
+}
+
+/// Tracking came back after every fault, each within `config.recover_within_s`.
+fn recovered_in_time(config: &TrialConfig, seen: &Observed) -> bool {
+    seen.recovered_at_s.len() >= config.faults as usize
+        && seen
+            .recovered_at_s
+            .iter()
+            .all(|&t| t <= config.recover_within_s)
 }
 
 /// How long each fault's signal took to send (0 where not measured).

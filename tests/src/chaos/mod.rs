@@ -148,6 +148,9 @@ impl std::str::FromStr for Fault {
     }
 }
 
+/// The default of [`TrialConfig::recover_within_s`], s.
+pub const RECOVER_WITHIN_S: f64 = 2.0;
+
 /// One trial's settings.
 #[derive(Debug, Clone)]
 pub struct TrialConfig {
@@ -164,6 +167,9 @@ pub struct TrialConfig {
     pub fault_every_s: f64,
     /// Double launch: the second launch starts this long after the first, s.
     pub stagger_s: f64,
+    /// Tracking (position error under 0.1 m, NORMAL) must be back within this long of each
+    /// restart or thaw, simulated s.
+    pub recover_within_s: f64,
     pub domain: String,
     pub dir: PathBuf,
 }
@@ -263,6 +269,7 @@ pub fn passing_trial(
         first_fault_s: 2.0,
         fault_every_s: 0.0,
         stagger_s: 0.0,
+        recover_within_s: RECOVER_WITHIN_S,
         domain: domain.to_string(),
         dir: dir.path().join("trial"),
     });
