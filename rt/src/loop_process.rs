@@ -74,8 +74,8 @@ pub fn loop_process_main<C, E: std::fmt::Display>(
     }
 }
 
-/// [`stop_on_signals`], for a process whose waits do not all look at the flag (the tuner, inside
-/// a swarm): the second SIGINT or SIGTERM ends the process as the signal would by default, so
+/// [`stop_on_signals`], for a process whose waits do not all look at the flag (the tuner, while
+/// its processes start or its threads fly a swarm): the second SIGINT or SIGTERM ends the process as the signal would by default, so
 /// that a user is never left without a way out but SIGKILL.
 pub fn stop_on_signals_or_die_on_the_second() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     use std::sync::Arc;

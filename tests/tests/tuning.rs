@@ -452,6 +452,64 @@ fn a_stopped_tuning_leaves_nothing_and_exits_130() {
     }
 }
 
+/// A swarm waiting on its only worker, frozen (SIGSTOP), ends on one SIGINT: the wait looks at
+/// the stop, and the tuner leaves through its teardown (the frozen worker killed after its grace
+/// period), exit 130, nothing left. Before, the swarm resent to that worker for ever.
+#[test]
+fn a_tuning_stuck_on_a_frozen_worker_stops_on_one_signal() {
+    let dir = tempfile::tempdir().unwrap();
+    let domain = unique_domain("stuckswarm");
+    let out = dir.path().join("pso");
+    let args = [
+        "pso",
+        "--particles",
+        "6",
+        "--iterations",
+        "500",
+        "--workers",
+        "1",
+        "--worker-timeout",
+        "1",
+        "--domain",
+        &domain,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let mut p = Processes::default();
+    let pid = p.spawn("tuner", &mut tuner(&args));
+    let mut lines = Vec::new();
+    let mut worker = None;
+    for line in BufReader::new(p.stderr("tuner")).lines() {
+        let line = line.unwrap();
+        if worker.is_none() && line.contains("iteration 2/") {
+            let workers = pids_with(&["worker", &domain]);
+            assert_eq!(workers.len(), 1, "one worker runs for tuner {pid}");
+            // SAFETY: signalling processes this test started (the worker through the tuner).
+            unsafe {
+                assert_eq!(libc::kill(workers[0] as i32, libc::SIGSTOP), 0);
+                assert_eq!(libc::kill(pid as i32, libc::SIGINT), 0);
+            }
+            worker = Some(workers[0]);
+        }
+        lines.push(line);
+    }
+    let status = p.wait("tuner", TIMEOUT);
+    if let Some(w) = worker {
+        // SAFETY: as above; the worker is gone unless the test failed.
+        unsafe { libc::kill(w as i32, libc::SIGCONT) };
+    }
+    let said = lines.join("\n");
+    assert!(worker.is_some(), "never reached iteration 2: {said}");
+    assert_eq!(status.code(), Some(130), "{status:?}: {said}");
+    assert!(
+        said.contains("stopped by a signal before the tuning's end"),
+        "{said}"
+    );
+    assert!(!out.join("pso.json").exists());
+    assert_eq!(processes_on(&domain), Vec::<String>::new());
+    assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
+}
+
 /// A worker frozen (SIGSTOP) for the rest of the run: once a candidate sent to it times out, it
 /// gets none while the other answers, so only what it held is sent again, not its share of
 /// every later swarm (which waited out the timeout each time: a hostile tester's 150-iteration

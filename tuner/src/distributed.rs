@@ -18,6 +18,7 @@ use bus::{Bus, Depth, Domain, Inbox, Outbox};
 use controller::{ControllerKind, Gains};
 
 use crate::TunerError;
+use crate::evaluators::StopFlag;
 use crate::fitness::{self, Objective, Problem, Target};
 use crate::pso::BatchEvaluator;
 use crate::scenarios::ScenarioSet;
@@ -145,6 +146,8 @@ pub struct Workers {
     joined_at_ns: u64,
     /// Candidates sent again because their worker died or timed out.
     pub redispatched: u64,
+    /// Looked at in every wait of a swarm.
+    pub stop: StopFlag,
 }
 
 /// How often attached workers are looked up on the bus during an iteration.
@@ -243,6 +246,7 @@ impl Workers {
             job_subscribers: 0,
             joined_at_ns: 0,
             redispatched: 0,
+            stop: StopFlag::default(),
         };
         w.await_workers()?;
         w.job_subscribers = w.jobs.subscriber_count();
@@ -331,6 +335,7 @@ impl Workers {
     fn await_live_worker(&mut self) -> Result<(), TunerError> {
         let deadline = rt::now_ns() + ALL_GONE_WAIT_NS;
         while self.live() == 0 {
+            self.stop.check()?;
             if self.attached.is_none() {
                 return Err(TunerError::Process("every worker died".into()));
             }
@@ -426,6 +431,7 @@ impl BatchEvaluator for Workers {
                 }
             }
             if results.iter().any(Option::is_none) {
+                self.stop.check()?;
                 let earliest = sent
                     .iter()
                     .map(|(_, at)| at + self.timeout_ns)

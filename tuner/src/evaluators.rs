@@ -1,6 +1,7 @@
 //! Who computes the fitness of a swarm: threads of this process, worker processes on the bus,
 //! or the plant and controller processes of the pipeline.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
@@ -25,7 +26,26 @@ impl BatchEvaluator for InProcess<'_> {
     }
 }
 
-/// Any evaluator, ended at its next swarm once `stop` is set (SIGINT, SIGTERM): the tuner then
+/// The tuner's stop flag (SIGINT, SIGTERM) as the evaluators' own waits see it: a swarm waiting
+/// on a frozen worker, or an episode on a stuck pipeline, ends within one of its waits.
+#[derive(Debug, Clone, Default)]
+pub struct StopFlag(Option<Arc<AtomicBool>>);
+
+impl StopFlag {
+    pub fn on(flag: Arc<AtomicBool>) -> StopFlag {
+        StopFlag(Some(flag))
+    }
+
+    /// `Err(Interrupted)` once the flag is set.
+    pub fn check(&self) -> Result<(), TunerError> {
+        match &self.0 {
+            Some(f) if f.load(Ordering::Relaxed) => Err(TunerError::Interrupted),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Any evaluator, ended before its next swarm once `stop` is set (SIGINT, SIGTERM): the tuner then
 /// leaves through its own teardown, its processes stopped and its domain's files removed,
 /// instead of dying with them in place. An evaluator that fails once `stop` is set (its
 /// processes were stopped with it) was interrupted, not broken.

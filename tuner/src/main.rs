@@ -2,11 +2,12 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
 use controller::{ControllerKind, Gains};
 use scenario::Scenario;
-use tuner::evaluators::{InProcess, UntilStopped};
+use tuner::evaluators::{InProcess, StopFlag, UntilStopped};
 use tuner::fitness::{self, Objective, Problem, Target};
 use tuner::pso::PsoConfig;
 use tuner::scenarios::{Aggregate, ScenarioSet};
@@ -336,10 +337,11 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     // not (after the pipeline's processes, which the loop's scope drops first). A tuner killed
     // by SIGKILL leaves them to the next user of the domain (docs/reliability.md).
     let _own_domain = (!shared).then(|| OwnDomain(domain.clone()));
-    // From here SIGINT and SIGTERM end the tuning at its next swarm, through the teardown above
-    // and the evaluators' own (their processes stopped), with exit code 130. A swarm's own waits
-    // (frozen workers, a pipeline episode) do not look at the flag: a second signal ends the
-    // tuner at once.
+    // From here SIGINT and SIGTERM end the tuning within the wait in progress (a swarm waiting
+    // on its workers, a pipeline episode) or at the next swarm, through the teardown above and
+    // the evaluators' own (their processes stopped), with exit code 130. Waits that do not look
+    // at the flag (the processes starting, an in-process swarm) are cut short by a second
+    // signal, which ends the tuner at once.
     let stop = rt::stop_on_signals_or_die_on_the_second();
     let stopped = || stop.load(std::sync::atomic::Ordering::Relaxed);
     let mut runs = Vec::new();
@@ -357,6 +359,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                 tuner::scenarios::Source::MonteCarlo { .. } => spec.clone(),
             };
             let mut pipeline = tuner::pipeline::Pipeline::start(bin_dir, &domain, &problem, &one)?;
+            pipeline.stop = StopFlag::on(Arc::clone(&stop));
             tune::run(
                 &config,
                 &problem,
@@ -380,6 +383,7 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                     timeout,
                 )?
             };
+            workers.stop = StopFlag::on(Arc::clone(&stop));
             let name = format!("{} workers", workers.live());
             let t = tune::run(
                 &config,

@@ -14,6 +14,7 @@ use bus::{Bus, CommandSample, Depth, Domain, Inbox, Outbox, StateSample};
 use monitor::Tracker;
 
 use crate::TunerError;
+use crate::evaluators::StopFlag;
 use crate::fitness::Problem;
 use crate::pso::BatchEvaluator;
 
@@ -33,6 +34,8 @@ pub struct Pipeline<'a> {
     children: Vec<supervisor::Proc>,
     next_id: u64,
     duration_s: f64,
+    /// Looked at in every wait of an episode.
+    pub stop: StopFlag,
 }
 
 impl<'a> Pipeline<'a> {
@@ -72,6 +75,7 @@ impl<'a> Pipeline<'a> {
             children: Vec::new(),
             next_id: 0,
             duration_s,
+            stop: StopFlag::default(),
         };
         let common = ["--domain", domain.name(), "--scenario", scenario_spec];
         // Plant and controller wait for each other by spinning first (the predictive wait), which
@@ -228,6 +232,7 @@ impl<'a> Pipeline<'a> {
                 )));
             }
             self.check_children()?;
+            self.stop.check()?;
             // Drain in batches rather than waking with each of the thousands of samples an
             // episode makes in a few tens of ms; the queues hold 2048 of each.
             rt::sleep_until_ns(rt::now_ns() + DRAIN_EVERY_NS);
