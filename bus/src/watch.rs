@@ -91,7 +91,7 @@ impl Watcher {
 fn scan(config: &iceoryx2::config::Config, names: &[String], counts: &[Counts]) {
     let mut alive = vec![0u32; names.len()];
     let mut dead = vec![0u32; names.len()];
-    let _ = Node::<ipc::Service>::list(config, |state| {
+    let listed = Node::<ipc::Service>::list(config, |state| {
         match state {
             NodeState::Alive(view) => {
                 if let Some(i) = view
@@ -117,6 +117,11 @@ fn scan(config: &iceoryx2::config::Config, names: &[String], counts: &[Counts]) 
         }
         CallbackProgression::Continue
     });
+    if listed.is_err() {
+        // A list that failed part way is no news: counted, its missing nodes would be departures
+        // (a plant would fly its failsafe for a live controller, a monitor end its watch).
+        return;
+    }
     for ((c, a), d) in counts.iter().zip(alive).zip(dead) {
         // Live before and not now: dead (listed dead here), or removed by another watcher.
         let before = c.alive.swap(a, Ordering::Relaxed);

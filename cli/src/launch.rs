@@ -537,8 +537,19 @@ fn fly(
 /// A plant stopped by a signal before the end of its scenario (its exit code 3) published an
 /// END_OF_RUN that says so: the monitor beside it judges that flight incomplete, and its verdict
 /// is the launch's.
+///
+/// Another process's failure comes before the monitor's verdict: a plant that crashed is the
+/// cause, the monitor's `incomplete` beside it (it ends once the plant has left) the effect.
 fn first_failure(procs: &[Proc], ignored: Option<usize>) -> Option<Verdict> {
-    procs.iter().enumerate().find_map(|(i, p)| {
+    let others = procs
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.name() != "monitor");
+    let monitor = procs
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.name() == "monitor");
+    others.chain(monitor).find_map(|(i, p)| {
         if Some(i) == ignored {
             return None;
         }

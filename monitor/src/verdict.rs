@@ -116,17 +116,22 @@ impl Judge {
     }
 
     /// Judges how the watch ended: only the plant's own END_OF_RUN at the end of its run is a
-    /// whole flight.
-    pub fn check_ending(&mut self, ended_by: &str, sim_time_s: f64) {
-        let cut_short =
-            |who: &str| format!("{who} at t = {sim_time_s:.3} s, before the end of the run");
-        let detail = match ended_by {
-            "end_of_run" => return,
-            "plant_stopped" => cut_short("the plant was stopped"),
-            "plant_left" => format!(
-                "the plant left the bus after t = {sim_time_s:.3} s without an END_OF_RUN the \
-                 monitor could read (killed, or gone while the monitor could not read)"
+    /// whole flight. `last_state_s`: the simulated time of the last state read, if any was.
+    pub fn check_ending(&mut self, ended_by: &str, last_state_s: Option<f64>) {
+        let cut_short = |who: &str| match last_state_s {
+            Some(t) => format!("{who} at t = {t:.3} s, before the end of the run"),
+            None => format!("{who} before any state reached the monitor"),
+        };
+        let detail = match (ended_by, last_state_s) {
+            ("end_of_run", _) => return,
+            ("plant_stopped", _) => cut_short("the plant was stopped"),
+            ("plant_left", Some(t)) => format!(
+                "the plant left the bus after t = {t:.3} s without an END_OF_RUN the monitor \
+                 could read (killed, or gone while the monitor could not read)"
             ),
+            ("plant_left", None) => "the plant left the bus before any of its states reached \
+                 the monitor (it did not fly: see its log; or it was killed at once)"
+                .to_string(),
             _ => cut_short("the monitor was stopped"),
         };
         self.flag(Corruption::Incomplete, || detail);
@@ -227,10 +232,10 @@ mod tests {
     #[test]
     fn only_the_plants_end_of_run_and_no_loss_is_whole() {
         let mut j = Judge::new(false, None);
-        j.check_ending("end_of_run", 10.0);
+        j.check_ending("end_of_run", Some(10.0));
         j.check_record(&RecordCounts::default());
         assert!(j.reasons().is_empty());
-        j.check_ending("plant_stopped", 3.25);
+        j.check_ending("plant_stopped", Some(3.25));
         j.check_record(&RecordCounts {
             command_lost: 2,
             ..RecordCounts::default()
@@ -244,8 +249,23 @@ mod tests {
             "0 states and 2 commands never reached the monitor"
         );
         let mut j = Judge::new(false, None);
-        j.check_ending("signal", 1.0);
+        j.check_ending("signal", Some(1.0));
         assert!(j.reasons()[0].detail.contains("monitor was stopped"));
+        let mut j = Judge::new(false, None);
+        j.check_ending("plant_left", Some(2.5));
+        assert_eq!(j.reasons()[0].kind, Corruption::Incomplete);
+        assert!(
+            j.reasons()[0]
+                .detail
+                .starts_with("the plant left the bus after t = 2.500 s without an END_OF_RUN")
+        );
+        let mut j = Judge::new(false, None);
+        j.check_ending("plant_left", None);
+        assert!(
+            j.reasons()[0]
+                .detail
+                .starts_with("the plant left the bus before any of its states reached")
+        );
     }
 
     #[test]

@@ -75,9 +75,12 @@ pub fn loop_process_main<C, E: std::fmt::Display>(
 }
 
 /// [`stop_on_signals`], for a process whose waits do not all look at the flag (the tuner, while
-/// its processes start or its threads fly a swarm): the second SIGINT or SIGTERM ends the process as the signal would by default, so
-/// that a user is never left without a way out but SIGKILL.
-pub fn stop_on_signals_or_die_on_the_second() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+/// its threads fly a swarm): the second SIGINT or SIGTERM ends the process as the signal would
+/// by default, so that a user is never left without a way out but SIGKILL. The first writes
+/// `notice` to stderr, so that the user knows it was heard and what a second one would do.
+pub fn stop_on_signals_or_die_on_the_second(
+    notice: &'static str,
+) -> std::sync::Arc<std::sync::atomic::AtomicBool> {
     use std::sync::Arc;
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -85,6 +88,13 @@ pub fn stop_on_signals_or_die_on_the_second() -> std::sync::Arc<std::sync::atomi
         signal_hook::flag::register_conditional_default(signal, Arc::clone(&stop))
             .expect("a signal handler");
         signal_hook::flag::register(signal, Arc::clone(&stop)).expect("a signal handler");
+        // SAFETY: the handler makes one write(2) of a static string, which is async-signal-safe.
+        unsafe {
+            signal_hook::low_level::register(signal, move || {
+                libc::write(2, notice.as_ptr().cast(), notice.len());
+            })
+        }
+        .expect("a signal handler");
     }
     stop
 }

@@ -621,8 +621,8 @@ struct Observer {
     last_failsafe_ns: Option<u64>,
     /// The deadline of the last period whose command came in time, as the next state says.
     last_fresh_ns: Option<u64>,
-    /// The period deadlines of the last three states read, the newest last.
-    recent_ns: [u64; 3],
+    /// States of a run missing between two read (the last command in time is then unknown).
+    states_missed: u64,
     _bus: Bus,
 }
 
@@ -635,7 +635,7 @@ impl Observer {
             ended: false,
             last_failsafe_ns: None,
             last_fresh_ns: None,
-            recent_ns: [0; 3],
+            states_missed: 0,
             _bus: bus,
         }
     }
@@ -715,10 +715,14 @@ impl Observer {
         if h.mode == mode::FAILSAFE {
             self.last_failsafe_ns = Some(period_ns);
         }
-        if h.loop_figures.flags & loop_flags::COMMAND_IN_TIME != 0 {
-            self.last_fresh_ns = self.last.map(|p| p.header.deadline_ns);
+        // The flag is about the period of the state before, the plant's previous one.
+        if let Some(prev) = self.last.filter(|p| p.header.run_id == h.run_id) {
+            if h.seq != prev.header.seq + 1 {
+                self.states_missed += h.seq.saturating_sub(prev.header.seq + 1);
+            } else if h.loop_figures.flags & loop_flags::COMMAND_IN_TIME != 0 {
+                self.last_fresh_ns = Some(prev.header.deadline_ns);
+            }
         }
-        self.recent_ns = [self.recent_ns[1], self.recent_ns[2], period_ns];
         self.last = Some(s);
         period_ns
     }
@@ -810,15 +814,15 @@ impl LinkedFlight {
     }
 }
 
-/// One cut, in ns after the plant's last command in time: the period that entered FAILSAFE (the
-/// state after it is the first to show it) and the period served before that one; and the last
-/// command after the cut was asked for (commands on their way still arrive, later on a loaded
-/// machine), and NORMAL after the restore.
+/// One cut: the period that entered FAILSAFE (the first FAILSAFE state's `mode_since_tick`,
+/// served or skipped by a stalled plant) after the plant's last command in time, ns; that
+/// command after the cut was asked for (commands on their way still arrive), ns; states the
+/// observer missed; NORMAL after the restore, ns.
 #[derive(Debug, Clone, Copy)]
 struct Cut {
-    entered_after_fresh_ns: u64,
-    before_entry_after_fresh_ns: u64,
+    entered_after_fresh_ns: i64,
     last_fresh_after_cut_ns: i64,
+    states_missed: u64,
     normal_after_ns: u64,
 }
 
@@ -838,16 +842,17 @@ fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
         f.observer
             .failsafe_after(down, "no FAILSAFE within 5 s of the cut");
         let fresh = f.observer.last_fresh_ns.expect("commands before the cut");
-        let [before_entry, entered, _shown] = f.observer.recent_ns;
+        let h = f.observer.last.expect("the FAILSAFE state").header;
+        let entered = h.deadline_ns - (h.tick - h.mode_since_tick) * PERIOD_NS;
         f.observer.pump(down + (cut_s * 1e9) as u64);
         let up = cutter.set(true);
         let normal = f
             .observer
             .normal_after(up, "not NORMAL within 10 s of the restore");
         let cut = Cut {
-            entered_after_fresh_ns: entered - fresh,
-            before_entry_after_fresh_ns: before_entry - fresh,
+            entered_after_fresh_ns: entered as i64 - fresh as i64,
             last_fresh_after_cut_ns: fresh as i64 - down as i64,
+            states_missed: f.observer.states_missed,
             normal_after_ns: normal - up,
         };
         eprintln!(
@@ -864,18 +869,21 @@ fn cut_link(test: &str, cuts_s: &[f64]) -> Vec<Cut> {
     results
 }
 
-/// The watchdog's law, on the periods' deadlines: FAILSAFE is entered in the first period served
-/// more than the timeout after the last command in time, whatever periods a loaded plant skipped,
-/// and with none skipped one period after the timeout. The cut took within 100 ms of being asked
-/// for (`ip` and the bridges scheduled late); NORMAL within 2 s of the restore.
+/// The watchdog's law, on the periods' deadlines (its clock): FAILSAFE is entered in the first
+/// period, served or skipped, more than the timeout after the last command in time. The cut
+/// took within 20 ms of being asked for (measured: the last command 0.2-0.5 ms before the
+/// request; the margin is for `ip` and the bridges scheduled late on a loaded machine); NORMAL
+/// within 2 s of the restore.
 fn assert_cuts(cuts: &[Cut]) {
+    let timeout = COMMAND_TIMEOUT_NS as i64;
     for c in cuts {
-        assert!(c.entered_after_fresh_ns > COMMAND_TIMEOUT_NS, "{cuts:?}");
+        assert_eq!(c.states_missed, 0, "{cuts:?}");
+        assert!(c.entered_after_fresh_ns > timeout, "{cuts:?}");
         assert!(
-            c.before_entry_after_fresh_ns <= COMMAND_TIMEOUT_NS,
+            c.entered_after_fresh_ns - PERIOD_NS as i64 <= timeout,
             "{cuts:?}"
         );
-        assert!(c.last_fresh_after_cut_ns <= 100_000_000, "{cuts:?}");
+        assert!(c.last_fresh_after_cut_ns <= 20_000_000, "{cuts:?}");
         assert!(c.normal_after_ns <= 2_000_000_000, "{cuts:?}");
     }
 }
@@ -900,7 +908,10 @@ fn twenty_link_cuts_in_a_row() {
     }
     assert_eq!(cuts.len(), 20);
     let ms = |v: Vec<u64>| -> Vec<f64> { v.into_iter().map(|n| n as f64 / 1e6).collect() };
-    let mut f: Vec<f64> = ms(cuts.iter().map(|c| c.entered_after_fresh_ns).collect());
+    let mut f: Vec<f64> = ms(cuts
+        .iter()
+        .map(|c| c.entered_after_fresh_ns.unsigned_abs())
+        .collect());
     let mut n: Vec<f64> = ms(cuts.iter().map(|c| c.normal_after_ns).collect());
     f.sort_by(f64::total_cmp);
     n.sort_by(f64::total_cmp);

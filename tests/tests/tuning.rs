@@ -501,8 +501,10 @@ fn a_tuning_stuck_on_a_frozen_worker_stops_on_one_signal() {
     let said = lines.join("\n");
     assert!(worker.is_some(), "never reached iteration 2: {said}");
     assert_eq!(status.code(), Some(130), "{status:?}: {said}");
+    // The signal is acknowledged at once, with what a second one would do.
     assert!(
-        said.contains("stopped by a signal before the tuning's end"),
+        said.contains("tuner: stopping: its processes are being stopped")
+            && said.contains("stopped by a signal before the tuning's end"),
         "{said}"
     );
     assert!(!out.join("pso.json").exists());

@@ -629,7 +629,7 @@ fn a_monitor_whose_plant_left_without_its_end_says_so_and_ends() {
             .stderr(Stdio::piped()),
     );
     p.spawn("controller", &mut controller_on(&domain));
-    let plant = p.spawn(
+    let flying = p.spawn(
         "plant",
         Command::new(binary("plant"))
             .args(["--domain", &domain, "--await-monitor", "--duration", "30"])
@@ -637,7 +637,7 @@ fn a_monitor_whose_plant_left_without_its_end_says_so_and_ends() {
             .stderr(Stdio::null()),
     );
     await_sim_time(&domain, 1.0);
-    signal(plant, Signal::KILL);
+    signal(flying, Signal::KILL);
     let m = p.output("monitor", Duration::from_secs(60));
     let incomplete = monitor::verdict::Corruption::Incomplete;
     assert_eq!(

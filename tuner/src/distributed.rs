@@ -146,8 +146,8 @@ pub struct Workers {
     joined_at_ns: u64,
     /// Candidates sent again because their worker died or timed out.
     pub redispatched: u64,
-    /// Looked at in every wait of a swarm.
-    pub stop: StopFlag,
+    /// Looked at in every wait.
+    stop: StopFlag,
 }
 
 /// How often attached workers are looked up on the bus during an iteration.
@@ -170,7 +170,8 @@ fn worker_ids(domain: &Domain) -> Result<Vec<u32>, TunerError> {
 }
 
 impl Workers {
-    /// Starts `count` `tuner worker` processes (`exe` is the tuner binary) on `domain`.
+    /// Starts `count` `tuner worker` processes (`exe` is the tuner binary) on `domain`; every
+    /// wait of theirs ends with [`TunerError::Interrupted`] once `stop` is set.
     pub fn spawn(
         exe: &Path,
         domain: &Domain,
@@ -178,6 +179,7 @@ impl Workers {
         problem: &Problem,
         scenario_spec: &str,
         timeout: Duration,
+        stop: StopFlag,
     ) -> Result<Workers, TunerError> {
         let mut workers = Vec::new();
         for id in 0..count as u32 {
@@ -194,7 +196,7 @@ impl Workers {
                 silent: false,
             });
         }
-        Workers::connect(domain, workers, problem, scenario_spec, timeout)
+        Workers::connect(domain, workers, problem, scenario_spec, timeout, stop)
     }
 
     /// Uses the `tuner worker` processes already running on `domain`.
@@ -203,6 +205,7 @@ impl Workers {
         problem: &Problem,
         scenario_spec: &str,
         timeout: Duration,
+        stop: StopFlag,
     ) -> Result<Workers, TunerError> {
         let ids = worker_ids(domain)?;
         if ids.is_empty() {
@@ -219,7 +222,7 @@ impl Workers {
                 silent: false,
             })
             .collect();
-        let mut w = Workers::connect(domain, workers, problem, scenario_spec, timeout)?;
+        let mut w = Workers::connect(domain, workers, problem, scenario_spec, timeout, stop)?;
         w.attached = Some(domain.clone());
         Ok(w)
     }
@@ -230,6 +233,7 @@ impl Workers {
         problem: &Problem,
         scenario_spec: &str,
         timeout: Duration,
+        stop: StopFlag,
     ) -> Result<Workers, TunerError> {
         let bus = Bus::open(domain, "tuner")?;
         let mut w = Workers {
@@ -246,7 +250,7 @@ impl Workers {
             job_subscribers: 0,
             joined_at_ns: 0,
             redispatched: 0,
-            stop: StopFlag::default(),
+            stop,
         };
         w.await_workers()?;
         w.job_subscribers = w.jobs.subscriber_count();
@@ -268,6 +272,7 @@ impl Workers {
             if self.candidates.subscriber_count() >= live && self.jobs.subscriber_count() >= live {
                 return Ok(());
             }
+            self.stop.check()?;
             if rt::now_ns() > deadline {
                 return Err(TunerError::Process(format!(
                     "workers not on the bus after 20 s ({live} expected)"

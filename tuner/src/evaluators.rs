@@ -26,8 +26,9 @@ impl BatchEvaluator for InProcess<'_> {
     }
 }
 
-/// The tuner's stop flag (SIGINT, SIGTERM) as the evaluators' own waits see it: a swarm waiting
-/// on a frozen worker, or an episode on a stuck pipeline, ends within one of its waits.
+/// The tuner's stop flag (SIGINT, SIGTERM), looked at between swarms ([`UntilStopped`]) and in
+/// the evaluators' own waits: a swarm waiting on a frozen worker, an episode on a stuck pipeline,
+/// processes that do not come up, each end within one of their waits. The default is never set.
 #[derive(Debug, Clone, Default)]
 pub struct StopFlag(Option<Arc<AtomicBool>>);
 
@@ -36,22 +37,27 @@ impl StopFlag {
         StopFlag(Some(flag))
     }
 
+    pub fn is_set(&self) -> bool {
+        self.0.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
     /// `Err(Interrupted)` once the flag is set.
     pub fn check(&self) -> Result<(), TunerError> {
-        match &self.0 {
-            Some(f) if f.load(Ordering::Relaxed) => Err(TunerError::Interrupted),
-            _ => Ok(()),
+        if self.is_set() {
+            Err(TunerError::Interrupted)
+        } else {
+            Ok(())
         }
     }
 }
 
-/// Any evaluator, ended before its next swarm once `stop` is set (SIGINT, SIGTERM): the tuner then
-/// leaves through its own teardown, its processes stopped and its domain's files removed,
-/// instead of dying with them in place. An evaluator that fails once `stop` is set (its
-/// processes were stopped with it) was interrupted, not broken.
+/// Any evaluator, ended before its next swarm once `stop` is set: the tuner then leaves through
+/// its own teardown, its processes stopped and its domain's files removed, instead of dying with
+/// them in place. An evaluator that fails once `stop` is set (its processes were stopped with
+/// it, or its wait saw the stop) was interrupted, not broken.
 pub struct UntilStopped<'a, E> {
     pub evaluator: &'a mut E,
-    pub stop: &'a AtomicBool,
+    pub stop: &'a StopFlag,
 }
 
 impl<E: BatchEvaluator> BatchEvaluator for UntilStopped<'_, E>
@@ -61,12 +67,9 @@ where
     type Error = TunerError;
 
     fn evaluate(&mut self, positions: &[Vec<f64>]) -> Result<Vec<f64>, TunerError> {
-        let stopped = |stop: &AtomicBool| stop.load(Ordering::Relaxed);
-        if stopped(self.stop) {
-            return Err(TunerError::Interrupted);
-        }
+        self.stop.check()?;
         self.evaluator.evaluate(positions).map_err(|e| {
-            if stopped(self.stop) {
+            if self.stop.is_set() {
                 TunerError::Interrupted
             } else {
                 e.into()
@@ -81,13 +84,13 @@ mod tests {
 
     /// Counts its swarms; the stop is set while it evaluates the swarm numbered `stop_in`, and
     /// that swarm fails, as a pipeline whose plant was stopped with the tuner.
-    struct Swarms<'a> {
+    struct Swarms {
         flown: usize,
         stop_in: Option<usize>,
-        stop: &'a AtomicBool,
+        stop: Arc<AtomicBool>,
     }
 
-    impl BatchEvaluator for Swarms<'_> {
+    impl BatchEvaluator for Swarms {
         type Error = TunerError;
 
         fn evaluate(&mut self, positions: &[Vec<f64>]) -> Result<Vec<f64>, TunerError> {
@@ -104,15 +107,16 @@ mod tests {
 
     #[test]
     fn a_stop_ends_the_tuning_at_the_next_swarm() {
-        let stop = AtomicBool::new(false);
+        let stop = Arc::new(AtomicBool::new(false));
         let mut swarms = Swarms {
             flown: 0,
             stop_in: None,
-            stop: &stop,
+            stop: Arc::clone(&stop),
         };
+        let flag = StopFlag::on(Arc::clone(&stop));
         let mut e = UntilStopped {
             evaluator: &mut swarms,
-            stop: &stop,
+            stop: &flag,
         };
         assert!(e.evaluate(&[vec![1.0]]).is_ok());
         stop.store(true, Ordering::Relaxed);
@@ -125,28 +129,27 @@ mod tests {
 
     #[test]
     fn a_failure_is_the_evaluators_unless_a_stop_came_with_it() {
-        let never = AtomicBool::new(false);
         let mut broken = Swarms {
             flown: 0,
             stop_in: Some(1),
-            stop: &AtomicBool::new(false),
+            stop: Arc::new(AtomicBool::new(false)),
         };
         let e = UntilStopped {
             evaluator: &mut broken,
-            stop: &never,
+            stop: &StopFlag::default(),
         }
         .evaluate(&[vec![1.0]]);
         assert!(matches!(e, Err(TunerError::Process(_))), "{e:?}");
 
-        let stop = AtomicBool::new(false);
+        let stop = Arc::new(AtomicBool::new(false));
         let mut interrupted = Swarms {
             flown: 0,
             stop_in: Some(1),
-            stop: &stop,
+            stop: Arc::clone(&stop),
         };
         let e = UntilStopped {
             evaluator: &mut interrupted,
-            stop: &stop,
+            stop: &StopFlag::on(stop),
         }
         .evaluate(&[vec![1.0]]);
         assert!(matches!(e, Err(TunerError::Interrupted)), "{e:?}");

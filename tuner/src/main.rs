@@ -2,12 +2,11 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
 use controller::{ControllerKind, Gains};
 use scenario::Scenario;
-use tuner::evaluators::{InProcess, StopFlag, UntilStopped};
+use tuner::evaluators::{InProcess, StopFlag};
 use tuner::fitness::{self, Objective, Problem, Target};
 use tuner::pso::PsoConfig;
 use tuner::scenarios::{Aggregate, ScenarioSet};
@@ -337,18 +336,18 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
     // not (after the pipeline's processes, which the loop's scope drops first). A tuner killed
     // by SIGKILL leaves them to the next user of the domain (docs/reliability.md).
     let _own_domain = (!shared).then(|| OwnDomain(domain.clone()));
-    // From here SIGINT and SIGTERM end the tuning within the wait in progress (a swarm waiting
-    // on its workers, a pipeline episode) or at the next swarm, through the teardown above and
-    // the evaluators' own (their processes stopped), with exit code 130. Waits that do not look
-    // at the flag (the processes starting, an in-process swarm) are cut short by a second
-    // signal, which ends the tuner at once.
-    let stop = rt::stop_on_signals_or_die_on_the_second();
-    let stopped = || stop.load(std::sync::atomic::Ordering::Relaxed);
+    // From here SIGINT and SIGTERM end the tuning within the wait in progress (processes coming
+    // up, a swarm waiting on its workers, a pipeline episode, the publish) or before the next
+    // swarm, through the teardown above and the evaluators' own (their processes stopped), with
+    // exit code 130. An in-process swarm does not look at the flag: a second signal ends the
+    // tuner at once.
+    let stop = StopFlag::on(rt::stop_on_signals_or_die_on_the_second(
+        "tuner: stopping: its processes are being stopped and its domain's files removed (a \
+         second signal ends it at once and leaves them)\n",
+    ));
     let mut runs = Vec::new();
     for &particles in &sizes {
-        if stopped() {
-            return Err(TunerError::Interrupted);
-        }
+        stop.check()?;
         let config = args.swarm.config(particles);
         let label = format!("{} particles", particles);
         let tuning = if args.via == Via::Pipeline {
@@ -358,21 +357,18 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                 tuner::scenarios::Source::Listed(names) => names[0].clone(),
                 tuner::scenarios::Source::MonteCarlo { .. } => spec.clone(),
             };
-            let mut pipeline = tuner::pipeline::Pipeline::start(bin_dir, &domain, &problem, &one)?;
-            pipeline.stop = StopFlag::on(Arc::clone(&stop));
-            tune::run(
-                &config,
-                &problem,
-                "pipeline",
-                &mut UntilStopped {
-                    evaluator: &mut pipeline,
-                    stop: &stop,
-                },
-                &label,
-            )?
+            let mut pipeline =
+                tuner::pipeline::Pipeline::start(bin_dir, &domain, &problem, &one, stop.clone())?;
+            tune::run_until_stopped(&config, &problem, "pipeline", &mut pipeline, &stop, &label)?
         } else if args.workers > 0 || args.attach {
             let mut workers = if args.attach {
-                tuner::distributed::Workers::attach(&domain, &problem, &spec, timeout)?
+                tuner::distributed::Workers::attach(
+                    &domain,
+                    &problem,
+                    &spec,
+                    timeout,
+                    stop.clone(),
+                )?
             } else {
                 tuner::distributed::Workers::spawn(
                     &exe,
@@ -381,20 +377,11 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
                     &problem,
                     &spec,
                     timeout,
+                    stop.clone(),
                 )?
             };
-            workers.stop = StopFlag::on(Arc::clone(&stop));
             let name = format!("{} workers", workers.live());
-            let t = tune::run(
-                &config,
-                &problem,
-                &name,
-                &mut UntilStopped {
-                    evaluator: &mut workers,
-                    stop: &stop,
-                },
-                &label,
-            )?;
+            let t = tune::run_until_stopped(&config, &problem, &name, &mut workers, &stop, &label)?;
             if workers.redispatched > 0 {
                 rt::say!(
                     "pso: {} candidates were sent again after a worker died or timed out",
@@ -403,16 +390,8 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
             }
             t
         } else {
-            tune::run(
-                &config,
-                &problem,
-                "in-process",
-                &mut UntilStopped {
-                    evaluator: &mut InProcess { problem: &problem },
-                    stop: &stop,
-                },
-                &label,
-            )?
+            let mut threads = InProcess { problem: &problem };
+            tune::run_until_stopped(&config, &problem, "in-process", &mut threads, &stop, &label)?
         };
         rt::show!(
             "{label} x {} iterations ({}): gbest {:.6} after {} episodes in {:.2} s ({:.0} episodes/s)\n",
@@ -433,16 +412,17 @@ fn pso(args: PsoArgs) -> Result<(), TunerError> {
         rt::show!("{}", tune::gains_table(&problem, &tuning, &paper));
         runs.push(tuning);
     }
-    if stopped() {
-        return Err(TunerError::Interrupted);
-    }
+    stop.check()?;
     if args.publish {
         let best = runs
             .iter()
             .min_by(|a, b| a.result.best_fitness.total_cmp(&b.result.best_fitness))
             .expect("one run");
-        let id =
-            tuner::pipeline::publish_gains(&domain, &problem.gains(&best.result.best_position))?;
+        let id = tuner::pipeline::publish_gains(
+            &domain,
+            &problem.gains(&best.result.best_position),
+            &stop,
+        )?;
         rt::show!("published the tuned gains to the controller on `{domain}` as gains {id}\n");
     }
     if sizes.len() > 1 {

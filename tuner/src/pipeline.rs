@@ -20,6 +20,8 @@ use crate::pso::BatchEvaluator;
 
 /// How often the tuner reads the pipeline's samples during an episode.
 const DRAIN_EVERY_NS: u64 = 2_000_000;
+/// How long a wait on an event goes without looking at the stop.
+const STOP_LOOK_NS: u64 = 20_000_000;
 /// Longest an episode may take before the pipeline is declared stuck.
 const EPISODE_TIMEOUT_NS: u64 = 30_000_000_000;
 
@@ -34,18 +36,20 @@ pub struct Pipeline<'a> {
     children: Vec<supervisor::Proc>,
     next_id: u64,
     duration_s: f64,
-    /// Looked at in every wait of an episode.
-    pub stop: StopFlag,
+    /// Looked at in every wait.
+    stop: StopFlag,
 }
 
 impl<'a> Pipeline<'a> {
     /// Starts `plant --serve` and `controller` (found in `bin_dir`) on `domain` for `problem`,
-    /// whose scenario is `scenario_spec`, and waits until they are on the bus.
+    /// whose scenario is `scenario_spec`, and waits until they are on the bus; every wait of the
+    /// pipeline ends with [`TunerError::Interrupted`] once `stop` is set.
     pub fn start(
         bin_dir: &Path,
         domain: &Domain,
         problem: &'a Problem,
         scenario_spec: &str,
+        stop: StopFlag,
     ) -> Result<Pipeline<'a>, TunerError> {
         // The plant process flies the one scenario it was started with.
         let Some(scenario) = problem.scenarios.only() else {
@@ -75,7 +79,7 @@ impl<'a> Pipeline<'a> {
             children: Vec::new(),
             next_id: 0,
             duration_s,
-            stop: StopFlag::default(),
+            stop,
         };
         let common = ["--domain", domain.name(), "--scenario", scenario_spec];
         // Plant and controller wait for each other by spinning first (the predictive wait), which
@@ -115,6 +119,7 @@ impl<'a> Pipeline<'a> {
             || self.commands.publisher_count() < 1
         {
             self.check_children()?;
+            self.stop.check()?;
             if rt::now_ns() > deadline {
                 return Err(TunerError::Process(
                     "plant and controller not on the bus after 20 s".into(),
@@ -260,12 +265,17 @@ impl Drop for Pipeline<'_> {
 ///
 /// The publisher stays until then: a sample that its subscriber has not taken yet disappears
 /// with its publisher.
-pub fn publish_gains(domain: &Domain, gains: &controller::Gains) -> Result<u64, TunerError> {
+pub fn publish_gains(
+    domain: &Domain,
+    gains: &controller::Gains,
+    stop: &StopFlag,
+) -> Result<u64, TunerError> {
     let bus = Bus::open(domain, "tuner-publish")?;
     let outbox = bus.outbox::<GainsSample>()?;
     let commands = bus.inbox::<CommandSample>(Depth::Latest)?;
     let deadline = rt::now_ns() + 5_000_000_000;
     while outbox.subscriber_count() < 1 {
+        stop.check()?;
         if rt::now_ns() > deadline {
             return Err(TunerError::Process(format!(
                 "no controller subscribes to gains on domain `{domain}`"
@@ -289,6 +299,7 @@ pub fn publish_gains(domain: &Domain, gains: &controller::Gains) -> Result<u64, 
                 "the controller on `{domain}` did not take gains {id} within 2 s (rejected? see its log)"
             )));
         }
-        commands.wait_readable(deadline)?;
+        stop.check()?;
+        commands.wait_readable(deadline.min(rt::now_ns() + STOP_LOOK_NS))?;
     }
 }

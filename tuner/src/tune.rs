@@ -10,6 +10,7 @@ use plots::{Axis, Figure, LineStyle, Panel, Series};
 use serde::Serialize;
 
 use crate::TunerError;
+use crate::evaluators::{StopFlag, UntilStopped};
 use crate::fitness::{Objective, Problem, Target};
 use crate::paper::{Paper, PsoRow};
 use crate::pso::{self, BatchEvaluator, Bounds, IterationStats, PsoConfig, PsoResult};
@@ -30,6 +31,23 @@ impl Tuning {
     pub fn evaluations_per_second(&self) -> f64 {
         self.result.evaluations as f64 / self.wall_time_s.max(1e-9)
     }
+}
+
+/// [`run`], ended before its next swarm once `stop` is set ([`UntilStopped`]): the tuner then
+/// leaves through its teardown, with [`TunerError::Interrupted`].
+pub fn run_until_stopped<E: BatchEvaluator>(
+    config: &PsoConfig,
+    problem: &Problem,
+    evaluator_name: &str,
+    evaluator: &mut E,
+    stop: &StopFlag,
+    label: &str,
+) -> Result<Tuning, TunerError>
+where
+    E::Error: Into<TunerError>,
+{
+    let mut until_stopped = UntilStopped { evaluator, stop };
+    run(config, problem, evaluator_name, &mut until_stopped, label)
 }
 
 /// Runs the swarm on `evaluator` with a progress bar on stderr (iteration, gbest, evaluations

@@ -47,6 +47,9 @@ pub struct MonitorConfig {
 
 /// How often the monitor reads which processes are alive.
 const WATCH_EVERY: Duration = Duration::from_millis(50);
+/// How long the plant must stay off the bus (five looks of the watcher) before a watch without
+/// faults injected ends as `plant_left`.
+const PLANT_GONE_NS: u64 = 250_000_000;
 
 /// A finished watch: its figures and where its files are.
 pub struct Finished {
@@ -110,7 +113,7 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
     watch.look_at(&watcher);
     // A command taken before its state arrived waits here.
     let mut held_command: Option<CommandSample> = None;
-    let mut plant_left = false;
+    let mut plant_gone_since: Option<u64> = None;
     let mut next_status = config
         .status_every
         .map(|d| rt::now_ns() + d.as_nanos() as u64);
@@ -160,11 +163,14 @@ pub fn run(config: &MonitorConfig, stop: &AtomicBool) -> Result<Finished, Monito
                 "end_of_run"
             };
         }
-        // Seen gone at the last look, and drained once since: what it published is read.
-        if plant_left {
+        // Gone at every look for PLANT_GONE_NS, drained meanwhile: what it published is read,
+        // and a plant restarted at once (by hand) is watched rather than left to fly unseen.
+        let now = rt::now_ns();
+        if !watch.plant_left() {
+            plant_gone_since = None;
+        } else if now - *plant_gone_since.get_or_insert(now) >= PLANT_GONE_NS {
             break "plant_left";
         }
-        plant_left = watch.plant_left();
         if let (Some(due), Some(every)) = (next_status, config.status_every)
             && rt::now_ns() >= due
         {

@@ -24,7 +24,8 @@ struct Cli {
     #[arg(long, default_value_t = 1.0)]
     status_every: f64,
     /// Faults are injected on purpose (the chaos runner): a failsafe or a restarted process does
-    /// not make the flight corrupted.
+    /// not make the flight corrupted, and a plant that leaves the bus is waited for (without it,
+    /// the watch ends `incomplete`, `plant_left`).
     #[arg(long)]
     expect_faults: bool,
     /// A share of late periods (deadline misses and missed ticks, over the ticks flown) above this

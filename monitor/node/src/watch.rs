@@ -37,6 +37,9 @@ pub(crate) struct Watch {
     recovering_since_s: Option<f64>,
     /// Live nodes and deaths of the watched processes at the last look.
     processes: [(u32, u64); WATCHED.len()],
+    /// A live plant node was seen at a look (a dead one left by an earlier flight does not
+    /// count: it is gone before this watch's plant comes).
+    plant_seen_alive: bool,
     judge: Judge,
     /// The plant runs seen lately (a ring): a command for none of them is foreign.
     runs_seen: [u64; 8],
@@ -317,14 +320,15 @@ impl Watch {
             }
             self.processes[i] = now;
         }
+        self.plant_seen_alive |= self.processes[PLANT].0 > 0;
     }
 
-    /// Whether the plant left the bus (no live node at the last look, after one was seen or
-    /// died) before its END_OF_RUN was read: killed, or gone while this monitor could not read.
+    /// Whether the plant left the bus (no live node at the last look, after one was seen)
+    /// before its END_OF_RUN was read: killed, or gone while this monitor could not read.
     /// Without faults injected no plant is started again, and nothing else would end the watch.
     pub(crate) fn plant_left(&self) -> bool {
-        let (alive, departures) = self.processes[PLANT];
-        !self.ended && !self.judge.expect_faults && alive == 0 && departures > 0
+        let (alive, _) = self.processes[PLANT];
+        !self.ended && !self.judge.expect_faults && self.plant_seen_alive && alive == 0
     }
 
     /// Whether `c` answers a state already seen (or one that will never come: an older tick or
@@ -370,7 +374,7 @@ impl Watch {
         let miss_rate = self.miss_rate();
         let mut judge = self.judge.clone();
         judge.check_miss_rate(miss_rate);
-        judge.check_ending(ended_by, last.header.sim_time_s);
+        judge.check_ending(ended_by, self.last_state.map(|s| s.header.sim_time_s));
         judge.check_record(&RecordCounts {
             state_lost: state.lost,
             command_lost: command.lost,
@@ -536,6 +540,25 @@ mod tests {
         let mut restarted = Watch::new(Judge::new(true, None), 0);
         restarted.on_state(&state(7, 500, 500));
         assert!(kinds(&restarted).is_empty());
+    }
+
+    #[test]
+    fn the_plant_has_left_only_once_a_live_one_was_seen_and_no_end_was_read() {
+        let mut w = Watch::default();
+        // A dead plant node already on the domain when the watch began is not this flight's.
+        w.processes[PLANT] = (0, 1);
+        assert!(!w.plant_left());
+        w.processes[PLANT] = (1, 1);
+        w.plant_seen_alive = true;
+        assert!(!w.plant_left());
+        w.processes[PLANT] = (0, 2);
+        assert!(w.plant_left());
+        let mut faults = Watch::new(Judge::new(true, None), 0);
+        faults.processes[PLANT] = (0, 1);
+        faults.plant_seen_alive = true;
+        assert!(!faults.plant_left(), "a restarted plant is waited for");
+        w.ended = true;
+        assert!(!w.plant_left(), "its END_OF_RUN was read");
     }
 
     #[test]

@@ -117,9 +117,9 @@ fn main() -> ExitCode {
             faults: cli.faults,
             first_fault_s: first,
             fault_every_s: 1.0 + delay_s,
+            recover_within_s: cli.recover_within_s,
             // Two launches 0-50 ms apart (drawn only for them, so that the other faults' seeds
             // draw what they always did).
-            recover_within_s: cli.recover_within_s,
             stagger_s: if target == Target::DoubleLaunch {
                 rng.random::<f64>() * 0.05
             } else {
