@@ -907,12 +907,9 @@ fn twenty_link_cuts_in_a_row() {
         return;
     }
     assert_eq!(cuts.len(), 20);
-    let ms = |v: Vec<u64>| -> Vec<f64> { v.into_iter().map(|n| n as f64 / 1e6).collect() };
-    let mut f: Vec<f64> = ms(cuts
-        .iter()
-        .map(|c| c.entered_after_fresh_ns.unsigned_abs())
-        .collect());
-    let mut n: Vec<f64> = ms(cuts.iter().map(|c| c.normal_after_ns).collect());
+    let ms = |ns: Vec<i64>| -> Vec<f64> { ns.into_iter().map(|n| n as f64 / 1e6).collect() };
+    let mut f = ms(cuts.iter().map(|c| c.entered_after_fresh_ns).collect());
+    let mut n = ms(cuts.iter().map(|c| c.normal_after_ns as i64).collect());
     f.sort_by(f64::total_cmp);
     n.sort_by(f64::total_cmp);
     eprintln!(

@@ -65,6 +65,44 @@ fn workers_give_the_in_process_result_bit_for_bit() {
     assert_eq!(leftovers(&domain), Vec::<std::path::PathBuf>::new());
 }
 
+/// Reads the stderr of the `tuner` in `p` to its end; once a line says `iteration {at}/`, checks
+/// that `workers` worker processes run for it on `domain` and hands the first one's pid to
+/// `disturb`. Returns the tuner's exit status and its lines, once it ended and that worker was
+/// continued (in case `disturb` froze it). Fails if the run never reached iteration `at`.
+fn disturb_at_iteration(
+    p: &mut Processes,
+    domain: &str,
+    at: u32,
+    workers: usize,
+    disturb: impl FnOnce(u32),
+) -> (std::process::ExitStatus, Vec<String>) {
+    let mark = format!("iteration {at}/");
+    let mut lines = Vec::new();
+    let mut disturb = Some(disturb);
+    let mut victim = None;
+    for line in BufReader::new(p.stderr("tuner")).lines() {
+        let line = line.unwrap();
+        if victim.is_none() && line.contains(&mark) {
+            let found = pids_with(&["worker", domain]);
+            assert_eq!(found.len(), workers, "workers running: {found:?}");
+            (disturb.take().expect("once"))(found[0]);
+            victim = Some(found[0]);
+        }
+        lines.push(line);
+    }
+    let status = p.wait("tuner", TIMEOUT);
+    if let Some(v) = victim {
+        // SAFETY: signalling a process this test started (through the tuner); it may be gone.
+        unsafe { libc::kill(v as i32, libc::SIGCONT) };
+    }
+    assert!(
+        victim.is_some(),
+        "the run never reached iteration {at}: {}",
+        lines.join("\n")
+    );
+    (status, lines)
+}
+
 /// `tuner pso` with `args` twice: undisturbed into `dir/reference`, then with two workers on
 /// `domain` into `dir/disturbed`, sending `signal` to one of the workers once its log says
 /// `iteration {at}/` (and SIGCONT once it ended, in case `signal` froze it).
@@ -95,31 +133,12 @@ fn disturb_a_worker(dir: &Path, domain: &str, args: &[&str], at: u32, signal: i3
         disturbed.to_str().unwrap(),
     ]);
     let mut group = Processes::default();
-    let pid = group.spawn("tuner", &mut tuner(&with_workers));
-    let mark = format!("iteration {at}/");
-    let mut lines = Vec::new();
-    let mut victim = None;
-    for line in BufReader::new(group.stderr("tuner")).lines() {
-        let line = line.unwrap();
-        if victim.is_none() && line.contains(&mark) {
-            let workers = pids_with(&["worker", domain]);
-            assert_eq!(workers.len(), 2, "two workers run for tuner {pid}");
-            // SAFETY: signalling a process this test started (through the tuner).
-            assert_eq!(unsafe { libc::kill(workers[0] as i32, signal) }, 0);
-            victim = Some(workers[0]);
-        }
-        lines.push(line);
-    }
-    let status = group.wait("tuner", TIMEOUT);
-    if let Some(v) = victim {
-        // SAFETY: as above; the worker may be gone already.
-        unsafe { libc::kill(v as i32, libc::SIGCONT) };
-    }
+    group.spawn("tuner", &mut tuner(&with_workers));
+    let (status, lines) = disturb_at_iteration(&mut group, domain, at, 2, |worker| {
+        // SAFETY: signalling a process this test started (through the tuner).
+        assert_eq!(unsafe { libc::kill(worker as i32, signal) }, 0);
+    });
     let said = lines.join("\n");
-    assert!(
-        victim.is_some(),
-        "the run never reached iteration {at}: {said}"
-    );
     Disturbed {
         reference,
         disturbed,
@@ -477,29 +496,14 @@ fn a_tuning_stuck_on_a_frozen_worker_stops_on_one_signal() {
     ];
     let mut p = Processes::default();
     let pid = p.spawn("tuner", &mut tuner(&args));
-    let mut lines = Vec::new();
-    let mut worker = None;
-    for line in BufReader::new(p.stderr("tuner")).lines() {
-        let line = line.unwrap();
-        if worker.is_none() && line.contains("iteration 2/") {
-            let workers = pids_with(&["worker", &domain]);
-            assert_eq!(workers.len(), 1, "one worker runs for tuner {pid}");
-            // SAFETY: signalling processes this test started (the worker through the tuner).
-            unsafe {
-                assert_eq!(libc::kill(workers[0] as i32, libc::SIGSTOP), 0);
-                assert_eq!(libc::kill(pid as i32, libc::SIGINT), 0);
-            }
-            worker = Some(workers[0]);
+    let (status, lines) = disturb_at_iteration(&mut p, &domain, 2, 1, |worker| {
+        // SAFETY: signalling processes this test started (the worker through the tuner).
+        unsafe {
+            assert_eq!(libc::kill(worker as i32, libc::SIGSTOP), 0);
+            assert_eq!(libc::kill(pid as i32, libc::SIGINT), 0);
         }
-        lines.push(line);
-    }
-    let status = p.wait("tuner", TIMEOUT);
-    if let Some(w) = worker {
-        // SAFETY: as above; the worker is gone unless the test failed.
-        unsafe { libc::kill(w as i32, libc::SIGCONT) };
-    }
+    });
     let said = lines.join("\n");
-    assert!(worker.is_some(), "never reached iteration 2: {said}");
     assert_eq!(status.code(), Some(130), "{status:?}: {said}");
     // The signal is acknowledged at once, with what a second one would do.
     assert!(

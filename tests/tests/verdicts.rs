@@ -69,6 +69,46 @@ fn launch_judged_plant_stopped(
     (o, s)
 }
 
+/// A monitor started by hand on `domain`, as `name`, writing into `out`.
+fn monitor_by_hand(p: &mut Processes, name: &str, domain: &str, out: &Path) {
+    p.spawn(
+        name,
+        std::process::Command::new(binary("monitor"))
+            .args(["--domain", domain, "--status-every", "0", "--out"])
+            .arg(out)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped()),
+    );
+}
+
+/// The monitor `name` in `p` once it ended, judged `incomplete` (exit 9) for that one reason:
+/// its summary in `out` and the reason's detail.
+fn monitor_judged_incomplete(
+    p: &mut Processes,
+    name: &str,
+    out: &Path,
+) -> (serde_json::Value, String) {
+    let m = p.output(name, Duration::from_secs(60));
+    let incomplete = monitor::verdict::Corruption::Incomplete;
+    assert_eq!(
+        m.status.code(),
+        Some(i32::from(incomplete.exit_code())),
+        "{}",
+        stderr(&m)
+    );
+    let s = summary(out);
+    assert_eq!(
+        s["reasons"].as_array().unwrap().len(),
+        1,
+        "{}",
+        s["reasons"]
+    );
+    assert_eq!(s["reasons"][0]["kind"], "incomplete");
+    let detail = s["reasons"][0]["detail"].as_str().unwrap().to_string();
+    (s, detail)
+}
+
 /// The pid of `process` flying on `domain`.
 fn pid_of(process: &str, domain: &str) -> u32 {
     let pids = pids_with(&["--domain", domain])
@@ -572,35 +612,11 @@ fn a_monitor_started_mid_flight_says_its_record_lacks_the_start() {
     let late_out = dir.path().join("late");
     let mut p = Processes::default();
     launch_until(&mut p, &domain, &out, &["--duration", "3"], 1.0);
-    p.spawn(
-        "late monitor",
-        std::process::Command::new(binary("monitor"))
-            .args(["--domain", &domain, "--status-every", "0", "--out"])
-            .arg(&late_out)
-            .stdin(std::process::Stdio::null())
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped()),
-    );
-    let late = p.output("late monitor", Duration::from_secs(60));
+    monitor_by_hand(&mut p, "late monitor", &domain, &late_out);
+    let (_, detail) = monitor_judged_incomplete(&mut p, "late monitor", &late_out);
     let o = p.output("launch", LAUNCH_TIMEOUT);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(summary(&out)["verdict"], "clean");
-    let incomplete = monitor::verdict::Corruption::Incomplete;
-    assert_eq!(
-        late.status.code(),
-        Some(i32::from(incomplete.exit_code())),
-        "{}",
-        stderr(&late)
-    );
-    let s = summary(&late_out);
-    assert_eq!(
-        s["reasons"].as_array().unwrap().len(),
-        1,
-        "{}",
-        s["reasons"]
-    );
-    assert_eq!(s["reasons"][0]["kind"], "incomplete");
-    let detail = s["reasons"][0]["detail"].as_str().unwrap();
     assert!(
         detail.contains("the monitor did not see the flight from its start"),
         "{detail}"
@@ -619,15 +635,7 @@ fn a_monitor_whose_plant_left_without_its_end_says_so_and_ends() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let mut p = Processes::default();
-    p.spawn(
-        "monitor",
-        Command::new(binary("monitor"))
-            .args(["--domain", &domain, "--status-every", "0", "--out"])
-            .arg(&out)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped()),
-    );
+    monitor_by_hand(&mut p, "monitor", &domain, &out);
     p.spawn("controller", &mut controller_on(&domain));
     let flying = p.spawn(
         "plant",
@@ -638,24 +646,8 @@ fn a_monitor_whose_plant_left_without_its_end_says_so_and_ends() {
     );
     await_sim_time(&domain, 1.0);
     signal(flying, Signal::KILL);
-    let m = p.output("monitor", Duration::from_secs(60));
-    let incomplete = monitor::verdict::Corruption::Incomplete;
-    assert_eq!(
-        m.status.code(),
-        Some(i32::from(incomplete.exit_code())),
-        "{}",
-        stderr(&m)
-    );
-    let s = summary(&out);
+    let (s, detail) = monitor_judged_incomplete(&mut p, "monitor", &out);
     assert_eq!(s["ended_by"], "plant_left", "{}", s["reasons"]);
-    assert_eq!(
-        s["reasons"].as_array().unwrap().len(),
-        1,
-        "{}",
-        s["reasons"]
-    );
-    assert_eq!(s["reasons"][0]["kind"], "incomplete");
-    let detail = s["reasons"][0]["detail"].as_str().unwrap();
     assert!(
         detail.contains("the plant left the bus after t = "),
         "{detail}"
