@@ -293,6 +293,11 @@ fn the_chaos_runner_refuses_bad_settings_naming_the_field() {
     for (args, field) in [
         (&["--recover-within-s", "0"][..], "--recover-within-s"),
         (&["--recover-within-s", "nan"][..], "--recover-within-s"),
+        (&["--recover-within-s", "1e308"][..], "--recover-within-s"),
+        (
+            &["--recover-within-s", "9", "--duration", "8"][..],
+            "--recover-within-s",
+        ),
         (&["--hold-ms", "500"][..], "--hold-ms"),
         (&["--duration", "1"][..], "--duration"),
     ] {

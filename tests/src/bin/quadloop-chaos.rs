@@ -35,7 +35,7 @@ struct Cli {
     #[arg(long, conflicts_with = "delay")]
     hold_ms: Option<f64>,
     /// Tracking (error under 0.1 m, NORMAL) must be back within this long of each restart or
-    /// thaw, simulated s: a longer freeze leaves a larger error to close.
+    /// thaw, simulated s: a longer freeze leaves a larger error to close. At most --duration.
     #[arg(long, default_value_t = chaos::RECOVER_WITHIN_S)]
     recover_within_s: f64,
     /// Flight length, s.
@@ -84,8 +84,8 @@ fn main() -> ExitCode {
         ),
         (
             "--recover-within-s",
-            "a finite number of seconds > 0",
-            cli.recover_within_s.is_finite() && cli.recover_within_s > 0.0,
+            "a number of seconds > 0 and at most --duration",
+            cli.recover_within_s > 0.0 && cli.recover_within_s <= cli.duration,
         ),
         ("--faults", "at least 1", cli.faults >= 1),
         ("--trials", "at least 1", cli.trials >= 1),

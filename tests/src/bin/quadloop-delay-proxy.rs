@@ -4,6 +4,10 @@
 //! both ways, each chunk written `delay` after it was read, in order. Standard input sets the
 //! delay (`delay <ms>` per line); its end (the test gone) ends the proxy. It says `listening`
 //! on standard output once it accepts.
+//!
+//! It stands for a network link, which the hosts' CPU load does not slow: it runs SCHED_FIFO
+//! where permitted, as the bridges it sits between do, so that a busy machine delays the loop's
+//! own processes, not the link the test set.
 
 use std::io::{BufRead, Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
@@ -33,6 +37,15 @@ struct Cli {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Before any thread is spawned: they inherit the policy.
+    let scheduling = rt::RtOptions {
+        scheduling: rt::Scheduling::Auto,
+        ..Default::default()
+    };
+    let (_rt, warnings) = scheduling.apply();
+    for w in warnings {
+        eprintln!("delay-proxy: {w}");
+    }
     let delay_us = Arc::new(AtomicU64::new(cli.delay_ms * 1000));
     let listener = match TcpListener::bind(&cli.listen) {
         Ok(l) => l,
