@@ -109,7 +109,10 @@ impl NodesNamed {
 
 /// Removes what the domain's dead nodes left (their ports among it), so that a restarted process
 /// can take a dead one's place on a topic that admits one publisher. Returns how many it removed.
+/// The services a dead node left half made go first ([`crate::half_made`]): its clean-up would
+/// wait on them for ever.
 pub fn remove_dead_nodes(domain: &Domain) -> Result<usize, BusError> {
+    crate::half_made::heal(domain);
     let mut removed = 0;
     list_nodes(domain, |state| {
         if let NodeState::Dead(view) = state

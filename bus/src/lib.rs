@@ -11,6 +11,9 @@
 //!   wake-ups.
 //! - `From` conversions between the model's [`plant::State`] and its wire body, and
 //!   [`mode_to_wire`] / [`mode_from_wire`] for the plant's modes.
+//! - [`cleanup`]: what the domain's processes left behind, removed once they are all gone;
+//!   [`half_made`]: the services a killed process left half made, removed whenever a process
+//!   opens its node or a service.
 //! - [`wait`]: how a process waits for the next sample: on the event, spinning, or predicting
 //!   its arrival.
 
@@ -18,6 +21,7 @@ pub mod cleanup;
 mod convert;
 mod domain;
 mod error;
+pub mod half_made;
 mod open;
 pub mod payload;
 pub mod wait;

@@ -18,6 +18,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::cleanup::NodesNamed;
+use crate::half_made::heal;
 use crate::payload::{CandidateSample, EpisodeSample, FitnessSample, GainsSample, JobSample};
 use crate::{BusError, CommandSample, Domain, StateSample, Topic};
 
@@ -125,6 +126,9 @@ impl Bus {
             }
         };
         let node_name = NodeName::new(name).map_err(|e| node_error("naming")(e.into()))?;
+        // Creating a node cleans up after the domain's dead nodes, which waits for ever on a
+        // service one of them left half made.
+        heal(domain);
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&domain.config())
@@ -322,6 +326,7 @@ impl Bus {
         let service_name =
             ServiceName::new(name).map_err(|e| port_error(name, "naming the service", e))?;
         retry_transient(|| {
+            heal(&self.domain);
             self.node
                 .service_builder(&service_name)
                 .publish_subscribe::<T>()
@@ -364,6 +369,7 @@ impl Bus {
         let service_name =
             ServiceName::new(&name).map_err(|e| port_error(&name, "naming the service", e))?;
         retry_transient(|| {
+            heal(&self.domain);
             self.node
                 .service_builder(&service_name)
                 .event()

@@ -41,8 +41,8 @@ impl Watcher {
         let counts: Arc<Vec<Counts>> = Arc::new(names.iter().map(|_| Counts::default()).collect());
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
-            let (config, names, counts, stop) = (
-                domain.config(),
+            let (domain, names, counts, stop) = (
+                domain.clone(),
                 names.clone(),
                 Arc::clone(&counts),
                 Arc::clone(&stop),
@@ -52,14 +52,14 @@ impl Watcher {
                 .spawn(move || {
                     rt::demote_current_thread();
                     while !stop.load(Ordering::Relaxed) {
-                        scan(&config, &names, &counts);
+                        scan(&domain, &names, &counts);
                         std::thread::park_timeout(every);
                     }
                 })
                 .expect("the watcher thread starts")
         };
         // One scan before returning, so the first reading is already real.
-        scan(&domain.config(), &names, &counts);
+        scan(domain, &names, &counts);
         Watcher {
             names,
             counts,
@@ -88,10 +88,11 @@ impl Watcher {
     }
 }
 
-fn scan(config: &iceoryx2::config::Config, names: &[String], counts: &[Counts]) {
+fn scan(domain: &Domain, names: &[String], counts: &[Counts]) {
     let mut alive = vec![0u32; names.len()];
     let mut dead = vec![0u32; names.len()];
-    let listed = Node::<ipc::Service>::list(config, |state| {
+    let mut any_dead = false;
+    let listed = Node::<ipc::Service>::list(&domain.config(), |state| {
         match state {
             NodeState::Alive(view) => {
                 if let Some(i) = view
@@ -110,13 +111,18 @@ fn scan(config: &iceoryx2::config::Config, names: &[String], counts: &[Counts]) 
                 {
                     dead[i] += 1;
                 }
-                // Cleaning up also sends the dead publisher's notifier-dead event to its listeners.
-                let _ = view.try_remove_stale_resources();
+                any_dead = true;
             }
             NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
         }
         CallbackProgression::Continue
     });
+    if any_dead {
+        // After the list, which it lists again, and with the services a dead node left half
+        // made healed first, which its clean-up would wait on for ever. Cleaning up also sends
+        // the dead publisher's notifier-dead event to its listeners.
+        let _ = crate::cleanup::remove_dead_nodes(domain);
+    }
     if listed.is_err() {
         // A list that failed part way is no news: counted, its missing nodes would be departures
         // (a plant would fly its failsafe for a live controller, a monitor end its watch).

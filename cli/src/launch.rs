@@ -100,6 +100,8 @@ impl Verdict {
 pub enum LaunchError {
     #[error("{name} refused its arguments (exit code {code})")]
     Rejected { name: &'static str, code: i32 },
+    #[error("{name} was ended by signal {signal} while it checked its arguments")]
+    CheckEnded { name: &'static str, signal: i32 },
     #[error("--out {}: {source}", path.display())]
     Unwritable {
         path: PathBuf,
@@ -138,7 +140,7 @@ impl LaunchError {
                 | SupervisorError::ForeignLock { .. }
                 | SupervisorError::SuspectLock { .. },
             ) => 2,
-            LaunchError::Supervisor(_) => 1,
+            LaunchError::Supervisor(_) | LaunchError::CheckEnded { .. } => 1,
             _ => 2,
         }
     }
@@ -588,13 +590,20 @@ fn check(path: &Path, name: &'static str, args: &[String]) -> Result<(), LaunchE
             name: name.to_string(),
             source: e,
         })?;
-    if status.success() {
-        Ok(())
-    } else {
-        Err(LaunchError::Rejected {
+    judge_check(name, status)
+}
+
+/// A check that a signal ended (a kill from outside, a crash) judged nothing: it is not bad
+/// input.
+fn judge_check(name: &'static str, status: std::process::ExitStatus) -> Result<(), LaunchError> {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(0), _) => Ok(()),
+        (Some(code), _) => Err(LaunchError::Rejected { name, code }),
+        (None, signal) => Err(LaunchError::CheckEnded {
             name,
-            code: status.code().unwrap_or(-1),
-        })
+            signal: signal.unwrap_or(0),
+        }),
     }
 }
 
@@ -693,5 +702,28 @@ fn tail(path: &Path, lines: usize) {
                 path.file_stem().unwrap_or_default().display()
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::unix::process::ExitStatusExt;
+
+    /// A check killed from outside is not bad input (exit 2) but a failure (1), and says so.
+    #[test]
+    fn a_check_ended_by_a_signal_is_no_refusal() {
+        let status = |raw| std::process::ExitStatus::from_raw(raw);
+        assert!(judge_check("controller", status(0)).is_ok());
+        let refused = judge_check("controller", status(2 << 8)).unwrap_err();
+        assert!(matches!(refused, LaunchError::Rejected { code: 2, .. }));
+        assert_eq!(refused.exit_code(), 2);
+        let killed = judge_check("controller", status(9)).unwrap_err();
+        assert!(matches!(killed, LaunchError::CheckEnded { signal: 9, .. }));
+        assert_eq!(killed.exit_code(), 1);
+        assert_eq!(
+            killed.to_string(),
+            "controller was ended by signal 9 while it checked its arguments"
+        );
     }
 }

@@ -312,3 +312,135 @@ fn the_chaos_runner_refuses_bad_settings_naming_the_field() {
         assert!(!err.contains("chaos: trial"), "{args:?}: {err}");
     }
 }
+
+/// The kinds of half-made service a kill at iceoryx2's service creation leaves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum HalfMade {
+    /// A static configuration not written yet (0600).
+    Unwritten,
+    /// A dynamic segment not initialised yet (no owner read bit).
+    Uninitialised,
+}
+
+/// The domain's half-made files of each kind, told by their modes alone.
+fn half_made(domain: &str) -> Vec<(HalfMade, PathBuf)> {
+    use std::os::unix::fs::PermissionsExt;
+    quadloop_tests::leftovers(domain)
+        .into_iter()
+        .filter_map(|f| {
+            let mode = std::fs::metadata(&f).ok()?.permissions().mode() & 0o777;
+            let kind = match f.extension()?.to_str()? {
+                "service" if mode == 0o600 => HalfMade::Unwritten,
+                "dynamic" if mode & 0o400 == 0 => HalfMade::Uninitialised,
+                _ => return None,
+            };
+            Some((kind, f))
+        })
+        .collect()
+}
+
+/// Whether every thread of `pid` is stopped (SIGSTOP taken).
+fn all_threads_stopped(pid: u32) -> bool {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return false;
+    };
+    tasks.flatten().all(|t| {
+        std::fs::read_to_string(t.path().join("stat")).is_ok_and(|stat| {
+            stat.rsplit_once(')')
+                .is_some_and(|(_, rest)| rest.trim_start().starts_with(['T', 't']))
+        })
+    })
+}
+
+/// A plant killed while iceoryx2 made one of its topics leaves the topic half made for good
+/// (iceoryx2 #1584): its static configuration unwritten, or its dynamic segment uninitialised.
+/// Plants are frozen at random moments of their start until each kind is seen; while the
+/// creator is frozen, and so alive, its service is not taken; once it is killed, the service is
+/// abandoned: the next plant started by hand on the domain removes an unwritten one itself, the
+/// test an uninitialised one, and the next plant comes up (then says its controller is missing).
+/// Before, the next plant retried the first kind for 51 s and failed `HangsInCreation`, and, as
+/// root, waited on an empty segment of the second for ever.
+#[test]
+fn a_plant_killed_while_making_its_topics_does_not_hold_up_the_next() {
+    use rand::{Rng, SeedableRng};
+    use rustix::process::Signal;
+    let domain = unique_domain("halfmade");
+    let d = Domain::new(&domain).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let plant = |ready_timeout_s: &str, stderr: std::process::Stdio| {
+        let mut c = std::process::Command::new(binary("plant"));
+        c.args(["--domain", &domain, "--ready-timeout", ready_timeout_s])
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(stderr);
+        c
+    };
+    let mut wanted = vec![HalfMade::Unwritten, HalfMade::Uninitialised];
+    let (mut starts, mut freezes) = (0, 0);
+    let deadline = rt::now_ns() + 120_000_000_000;
+    while !wanted.is_empty() {
+        assert!(
+            rt::now_ns() < deadline,
+            "{freezes} freezes over {starts} plant starts in 120 s never caught {wanted:?}"
+        );
+        starts += 1;
+        let mut first =
+            supervisor::Proc::spawn("plant", &mut plant("5", std::process::Stdio::null())).unwrap();
+        let started = rt::now_ns();
+        // Its start is stepped through: frozen at a random moment, looked at, thawed. The
+        // moments are the fault drawn, not waits for anything.
+        while rt::now_ns() < started + 300_000_000 {
+            std::thread::sleep(Duration::from_micros(rng.random_range(0..200)));
+            first.signal(Signal::STOP);
+            let frozen_by = rt::now_ns() + 5_000_000_000;
+            while !all_threads_stopped(first.pid()) {
+                assert!(rt::now_ns() < frozen_by, "the plant did not stop in 5 s");
+                std::hint::spin_loop();
+            }
+            freezes += 1;
+            let seen = half_made(&domain);
+            let Some(&(kind, _)) = seen.iter().find(|(k, _)| wanted.contains(k)) else {
+                first.signal(Signal::CONT);
+                continue;
+            };
+            assert_eq!(
+                bus::half_made::remove_abandoned(&d).unwrap(),
+                0,
+                "a frozen creator's {kind:?} service was taken: {seen:?}"
+            );
+            assert_eq!(half_made(&domain), seen, "while its creator is frozen");
+            first.signal(Signal::KILL);
+            first.reap().unwrap();
+            if kind == HalfMade::Uninitialised {
+                // iceoryx2's own clean-up of the dead node, in the next plant's node creation,
+                // removes such a service unless the segment is empty and the opener root (then it
+                // waits for ever): the healing is shown here, whatever the segment's size.
+                let healed = bus::half_made::remove_abandoned(&d).unwrap();
+                let now = half_made(&domain);
+                assert!(
+                    healed >= 1 && seen.iter().all(|f| !now.contains(f)),
+                    "healed {healed}, left {now:?} of {seen:?}"
+                );
+            }
+            let mut p = Processes::default();
+            p.spawn("next plant", &mut plant("1", std::process::Stdio::piped()));
+            let o = p.output("next plant", Duration::from_secs(30));
+            let err = String::from_utf8_lossy(&o.stderr);
+            let left = format!("start {starts} left {seen:?}");
+            assert_eq!(o.status.code(), Some(1), "{left}: {err}");
+            assert!(
+                err.contains("not ready after") && err.contains("is the controller running"),
+                "{left}: {err}"
+            );
+            let now = half_made(&domain);
+            assert!(
+                seen.iter().all(|f| !now.contains(f)),
+                "{left}: still {now:?}"
+            );
+            wanted.retain(|&k| k != kind);
+            break;
+        }
+        first.reap().unwrap();
+        bus::cleanup::remove_leftovers(&d).unwrap();
+    }
+}
