@@ -23,7 +23,7 @@
 //! An abandoned service's files go, and so do the dead nodes' tags of it (iceoryx2's clean-up of
 //! a dead node would otherwise remove, by its name, the service made anew in its place); the next
 //! open makes it anew, and an opener waiting on the removed segment is let go. Healers take
-//! turns, each looking at the files again under its turn.
+//! turns per service, each looking at the files again under its turn.
 
 use std::path::{Path, PathBuf};
 
@@ -32,28 +32,27 @@ use iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
 
 use crate::{BusError, Domain};
 
-/// How long a healer waits for its turn before leaving the healing to the one that has it.
-const TURN_WAIT_NS: u64 = 250_000_000;
-
 /// Removes the domain's services that a dead process left half made, and returns how many.
-/// Nothing is removed when the state of the domain's nodes cannot be read, or when another
-/// healer keeps its turn past [`TURN_WAIT_NS`] (a frozen one): removing then could take a live
-/// creator's service. Cheap when there is nothing half made: two directory listings and the reading of the
-/// domain's written configurations.
+/// Nothing is removed when the state of the domain's nodes cannot be read: removing then could
+/// take a live creator's service. Cheap when there is nothing half made: two directory listings
+/// and the reading of the domain's written configurations.
 pub fn remove_abandoned(domain: &Domain) -> Result<usize, BusError> {
-    if HalfMade::find(domain).is_empty() {
+    // Found before the nodes are listed: a creator makes its node and its tag before its
+    // configuration, so the creator of one found here is listed below if it lives.
+    let half_made = HalfMade::find(domain);
+    if half_made.is_empty() {
         return Ok(0);
     }
-    let Some(_turn) = HealingTurn::take(domain)? else {
-        return Ok(0);
-    };
-    // Found again under the turn, and before the nodes are listed: a creator makes its node and
-    // its tag before its configuration, so one seen here is listed below if it lives.
-    let half_made = HalfMade::find(domain);
-    let nodes = NodesNotDead::list(domain)?;
+    let nodes = DomainNodes::list(domain)?;
     let mut healed = Vec::new();
     for config in half_made.unwritten {
-        if !nodes.tags.contains(&tag_name(&config.path)) && config.remove_if_unchanged() {
+        if nodes.tags.contains(&tag_name(&config.path)) {
+            continue;
+        }
+        let Some(_turn) = HealingTurn::take(&config) else {
+            continue;
+        };
+        if config.remove_if_unchanged() {
             healed.push(config.path);
         }
     }
@@ -61,6 +60,9 @@ pub fn remove_abandoned(domain: &Domain) -> Result<usize, BusError> {
         if nodes.pids.contains(&service.creator_pid) {
             continue;
         }
+        let Some(_turn) = HealingTurn::take(&service.config) else {
+            continue;
+        };
         // The segment first: an opener waiting on it opens it by name each time round, so it
         // is let go at once, and retries until the configuration is gone too.
         if service
@@ -73,7 +75,7 @@ pub fn remove_abandoned(domain: &Domain) -> Result<usize, BusError> {
         }
     }
     for config in &healed {
-        nodes.remove_dead_nodes_tags(domain, &tag_name(config));
+        nodes.remove_dead_nodes_tags(&tag_name(config));
     }
     Ok(healed.len())
 }
@@ -168,26 +170,28 @@ fn pid_of(id: u128) -> u32 {
     UniqueSystemId::from(id).pid().value() as u32
 }
 
-/// The domain's nodes that are not dead: alive, or whose state cannot be told.
-struct NodesNotDead {
-    ids: Vec<u128>,
-    /// Their processes.
+/// The domain's nodes as listed once: those that are not dead (alive, or whose state cannot be
+/// told), and the dead ones.
+struct DomainNodes {
+    node_dir: PathBuf,
+    /// The processes of the nodes that are not dead.
     pids: Vec<u32>,
-    /// The service tags they hold (`<prefix><hash>.service_tag`).
+    /// The service tags the nodes that are not dead hold (`<prefix><hash>.service_tag`).
     tags: Vec<String>,
+    dead_ids: Vec<u128>,
 }
 
-impl NodesNotDead {
-    /// A node iceoryx2 does not list has no monitor left and is dead. A node directory that
-    /// cannot be read is an error: its tags cannot be told.
-    fn list(domain: &Domain) -> Result<NodesNotDead, BusError> {
+impl DomainNodes {
+    /// A node iceoryx2 does not list (no monitor left, or not yet) counts as neither. A node
+    /// directory that cannot be read is an error: its tags cannot be told.
+    fn list(domain: &Domain) -> Result<DomainNodes, BusError> {
         use iceoryx2::node::NodeView;
-        let mut ids = Vec::new();
+        let (mut not_dead, mut dead_ids) = (Vec::new(), Vec::new());
         Node::<ipc::Service>::list(&domain.config(), |state| {
             match state {
-                NodeState::Alive(view) => ids.push(view.id().value()),
-                NodeState::Inaccessible(id) | NodeState::Undefined(id) => ids.push(id.value()),
-                NodeState::Dead(_) => {}
+                NodeState::Alive(view) => not_dead.push(view.id().value()),
+                NodeState::Inaccessible(id) | NodeState::Undefined(id) => not_dead.push(id.value()),
+                NodeState::Dead(view) => dead_ids.push(view.id().value()),
             }
             CallbackProgression::Continue
         })
@@ -199,7 +203,7 @@ impl NodesNotDead {
         })?;
         let node_dir = node_dir(domain);
         let mut tags = Vec::new();
-        for id in &ids {
+        for id in &not_dead {
             match std::fs::read_dir(node_dir.join(id.to_string())) {
                 Ok(entries) => tags.extend(
                     entries
@@ -219,24 +223,19 @@ impl NodesNotDead {
                 }
             }
         }
-        Ok(NodesNotDead {
-            pids: ids.iter().map(|&id| pid_of(id)).collect(),
-            ids,
+        Ok(DomainNodes {
+            node_dir,
+            pids: not_dead.iter().map(|&id| pid_of(id)).collect(),
             tags,
+            dead_ids,
         })
     }
 
-    /// Removes the tag `tag` from every node directory but these nodes'.
-    fn remove_dead_nodes_tags(&self, domain: &Domain, tag: &str) {
-        let alive: Vec<String> = self.ids.iter().map(u128::to_string).collect();
-        for dir in std::fs::read_dir(node_dir(domain))
-            .into_iter()
-            .flatten()
-            .flatten()
-        {
-            if !alive.iter().any(|id| dir.file_name() == id.as_str()) {
-                let _ = std::fs::remove_file(dir.path().join(tag));
-            }
+    /// Removes the tag `tag` of the nodes listed dead: a node made since the list holds its tags
+    /// by right.
+    fn remove_dead_nodes_tags(&self, tag: &str) {
+        for id in &self.dead_ids {
+            let _ = std::fs::remove_file(self.node_dir.join(id.to_string()).join(tag));
         }
     }
 }
@@ -279,38 +278,26 @@ impl SeenFile {
     }
 }
 
-/// An exclusive `flock` on iceoryx2's service directory, held while it lives: one healer at a
-/// time on the machine (healing is rare and short). A lock on the directory leaves no file
-/// behind.
+/// An exclusive `flock` on a service's static configuration, held while it lives: one healer
+/// at a time per service. iceoryx2 does not lock these files; healers do, so that one that found
+/// a service abandoned and lost the CPU does not remove it after another healer removed it and a
+/// creator made it anew. A lock on the file leaves nothing behind, and one healer frozen while it
+/// holds it holds up no other service.
 struct HealingTurn {
     _locked: std::fs::File,
 }
 
 impl HealingTurn {
-    /// The turn, or `None` if another healer kept it for [`TURN_WAIT_NS`].
-    fn take(domain: &Domain) -> Result<Option<HealingTurn>, BusError> {
+    /// The turn on `config` as it was seen, or `None`: another healer has it (and heals it), or
+    /// the file at its path is no longer the one seen.
+    fn take(config: &SeenFile) -> Option<HealingTurn> {
         use rustix::fs::{FlockOperation, flock};
-        let dir = domain.config().global.service_dir().to_string();
-        let failed = |e: std::io::Error| BusError::Node {
-            node: "(healing)".into(),
-            domain: domain.name().into(),
-            action: "taking the healing turn",
-            source: Box::new(e),
-        };
-        let locked = std::fs::File::open(&dir).map_err(failed)?;
-        let deadline = rt::now_ns() + TURN_WAIT_NS;
-        loop {
-            match flock(&locked, FlockOperation::NonBlockingLockExclusive) {
-                Ok(()) => return Ok(Some(HealingTurn { _locked: locked })),
-                Err(rustix::io::Errno::WOULDBLOCK) if rt::now_ns() < deadline => {
-                    // A back-off while the other healer finishes, not a synchronisation: each
-                    // try asks the lock itself.
-                    std::thread::sleep(std::time::Duration::from_millis(2));
-                }
-                Err(rustix::io::Errno::WOULDBLOCK) => return Ok(None),
-                Err(e) => return Err(failed(e.into())),
-            }
-        }
+        use std::os::unix::fs::MetadataExt;
+        let locked = std::fs::File::open(&config.path).ok()?;
+        flock(&locked, FlockOperation::NonBlockingLockExclusive).ok()?;
+        let still_this_one = locked.metadata().is_ok_and(|m| m.ino() == config.inode)
+            && SeenFile::now(config.path.clone()).as_ref() == Some(config);
+        still_this_one.then_some(HealingTurn { _locked: locked })
     }
 }
 
@@ -350,7 +337,7 @@ mod tests {
             .map(|path| file_name(&path))
             .filter(|name| name.ends_with(".dynamic"))
             .collect();
-        let nodes = NodesNotDead::list(&domain).unwrap();
+        let nodes = DomainNodes::list(&domain).unwrap();
         let half_made = HalfMade::find(&domain);
         drop((outbox, bus));
         crate::cleanup::remove_leftovers(&domain).unwrap();
