@@ -158,8 +158,9 @@ fn list_nodes(
 /// is initialised, and opening one waits for that: forever once its creator is dead. A
 /// controller killed within milliseconds of its start left one so, and every later clean-up of
 /// the domain (the launcher's at its end, the next launch's at its start) hung in the node
-/// creation below. (Static files are 0600 while unfinished, 0400 after: they hold nobody up and
-/// are left to the sweep.) Called with no node alive; like the sweep after it, it would take a
+/// creation below. (Any process of the domain heals a half-made *service*, nodes alive or not:
+/// [`crate::half_made`]; this takes any such segment, a port's too, once no node is alive.)
+/// Called with no node alive; like the sweep after it, it would take a
 /// segment from a process that starts a node on the domain at that very moment, which the
 /// launcher's lock rules out for its own launches.
 fn remove_unfinished(domain: &Domain) -> Vec<PathBuf> {
